@@ -1,0 +1,36 @@
+# The two commands of the README: `make demo` and `make test`.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+OUT ?= results
+
+.PHONY: demo test venv lint bench clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --upgrade pip >/dev/null
+
+$(VENV)/.demo-installed: $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install -e '.[plots,progress]'
+	touch $@
+
+$(VENV)/.test-installed: $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install -e '.[plots,progress,test,dev]'
+	touch $@
+
+demo: $(VENV)/.demo-installed
+	$(BIN)/adpkit reproduce --quick --out $(OUT)
+	@echo "Results: $(abspath $(OUT))/  (report: $(abspath $(OUT))/summary.md)"
+
+test: $(VENV)/.test-installed
+	$(BIN)/python -m pytest -q
+
+lint: $(VENV)/.test-installed
+	$(BIN)/ruff check adpkit tests benchmarks examples
+
+bench: $(VENV)/.test-installed
+	$(BIN)/python -m pip install -e '.[bench]'
+	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) $(OUT) build dist *.egg-info

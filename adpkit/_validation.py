@@ -1,0 +1,111 @@
+"""Validation helpers: check user input once, at the boundary, with named messages."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+from adpkit._typing import ArrayLike, FloatArray
+from adpkit.errors import (
+    NonFiniteError,
+    NotPositiveDefiniteError,
+    ShapeError,
+    UnknownOptionError,
+)
+
+
+def as_float_array(name: str, value: ArrayLike, ndim: int | None = None) -> FloatArray:
+    """Convert ``value`` to a finite float64 array, optionally of a given ``ndim``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be a numeric array, got {type(value).__name__}") from exc
+    if ndim is not None and arr.ndim != ndim:
+        raise ShapeError(f"{name} must have {ndim} dimension(s), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} contains NaN or inf")
+    return arr
+
+
+def as_matrix(name: str, value: ArrayLike, shape: tuple[int | None, int | None]) -> FloatArray:
+    """A finite 2-D float matrix; ``None`` entries of ``shape`` are free.
+
+    A scalar or 1-D input is promoted for the 1x1 / column cases (``shape`` decides).
+    """
+    arr = as_float_array(name, value)
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        if shape[1] == 1 or (shape[0] is not None and shape[0] == arr.size and shape[1] is None):
+            arr = arr.reshape(-1, 1)
+        else:
+            arr = arr.reshape(1, -1)
+    if arr.ndim != 2:
+        raise ShapeError(f"{name} must be a matrix, got shape {arr.shape}")
+    for axis, want in enumerate(shape):
+        if want is not None and arr.shape[axis] != want:
+            expected = tuple("*" if s is None else s for s in shape)
+            raise ShapeError(f"{name} must have shape {expected}, got {arr.shape}")
+    return arr
+
+
+def as_square(name: str, value: ArrayLike, n: int | None = None) -> FloatArray:
+    """A finite square matrix, of size ``n`` when given."""
+    arr = as_matrix(name, value, (n, n))
+    if arr.shape[0] != arr.shape[1]:
+        raise ShapeError(f"{name} must be square, got shape {arr.shape}")
+    return arr
+
+
+def as_symmetric(name: str, value: ArrayLike, n: int | None = None, rtol: float = 1e-10) -> FloatArray:
+    """A finite symmetric matrix (returned exactly symmetrized)."""
+    M = as_square(name, value, n)
+    scale = max(1.0, float(np.max(np.abs(M))))
+    if not np.allclose(M, M.T, atol=rtol * scale, rtol=0.0):
+        raise NotPositiveDefiniteError(
+            f"{name} must be symmetric; max |{name} - {name}^T| = {np.max(np.abs(M - M.T)):.3g}"
+        )
+    return 0.5 * (M + M.T)
+
+
+def check_psd(name: str, M: FloatArray, strict: bool, tol: float = 1e-12) -> None:
+    """Raise unless symmetric ``M`` is positive semidefinite (``strict``: definite)."""
+    eig = np.linalg.eigvalsh(M)
+    scale = max(1.0, float(np.max(np.abs(eig))))
+    lo = float(eig.min())
+    if strict and lo <= tol * scale:
+        raise NotPositiveDefiniteError(
+            f"{name} must be positive definite; its smallest eigenvalue is {lo:.6g}"
+        )
+    if not strict and lo < -tol * scale:
+        raise NotPositiveDefiniteError(
+            f"{name} must be positive semidefinite; its smallest eigenvalue is {lo:.6g}"
+        )
+
+
+def check_option(name: str, value: Any, valid: Iterable[Any]) -> None:
+    """Raise :class:`UnknownOptionError` unless ``value`` is one of ``valid``."""
+    valid = tuple(valid)
+    if value not in valid:
+        raise UnknownOptionError(
+            f"unknown {name} {value!r}; valid values are: {', '.join(map(repr, valid))}"
+        )
+
+
+def check_positive(name: str, value: float, allow_zero: bool = False) -> float:
+    """Raise unless ``value`` is a finite positive (or non-negative) number."""
+    from adpkit.errors import InvalidParameterError
+
+    v = float(value)
+    if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InvalidParameterError(f"{name} must be finite and {bound}, got {value!r}")
+    return v
+
+
+def check_last_axis(name: str, arr: FloatArray, size: int) -> None:
+    """Raise unless the last axis of ``arr`` has ``size`` entries."""
+    if arr.ndim == 0 or arr.shape[-1] != size:
+        raise ShapeError(f"{name} must have shape (..., {size}), got {arr.shape}")

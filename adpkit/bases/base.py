@@ -1,0 +1,52 @@
+"""Feature maps phi: R^n -> R^L with analytic Jacobians (value and policy approximators)."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from adpkit._typing import ArrayLike, FloatArray
+from adpkit._validation import check_last_axis
+
+
+class Basis(ABC):
+    """A feature map with ``__call__`` (..., n) -> (..., L) and ``jacobian`` -> (..., L, n)."""
+
+    n_inputs: int
+    n_features: int
+
+    @abstractmethod
+    def _features(self, x: FloatArray) -> FloatArray: ...
+
+    @abstractmethod
+    def _jacobian(self, x: FloatArray) -> FloatArray: ...
+
+    @property
+    @abstractmethod
+    def feature_names(self) -> list[str]:
+        """Human-readable name of each feature, e.g. ``'x1^2*x2'``."""
+
+    def __call__(self, x: ArrayLike) -> FloatArray:
+        """phi(x), shape (..., L)."""
+        return self._features(self._check(x))
+
+    def jacobian(self, x: ArrayLike) -> FloatArray:
+        """dphi/dx, shape (..., L, n)."""
+        return self._jacobian(self._check(x))
+
+    def value(self, W: ArrayLike, x: ArrayLike) -> FloatArray:
+        """W^T phi(x) for W of shape (L,) -> (...), or (L, p) -> (..., p)."""
+        return self(x) @ np.asarray(W, dtype=float)
+
+    def value_gradient(self, W: ArrayLike, x: ArrayLike) -> FloatArray:
+        """grad_x (W^T phi(x)) = dphi/dx^T W for W of shape (L,), shape (..., n)."""
+        return np.einsum("...li,l->...i", self.jacobian(x), np.asarray(W, dtype=float))
+
+    def _check(self, x: ArrayLike) -> FloatArray:
+        x = np.asarray(x, dtype=float)
+        check_last_axis("x", x, self.n_inputs)
+        return x
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(n_inputs={self.n_inputs}, n_features={self.n_features})"

@@ -1,0 +1,148 @@
+"""Command-line program: ``adpkit list | run | reproduce``.
+
+A thin layer over :mod:`adpkit.experiments`; every number it prints comes from a run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+
+from adpkit.errors import AdpkitError
+
+
+def _parse_sets(items: list[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise AdpkitError(f"--set takes key=value, got {item!r}")
+        key, value = item.split("=", 1)
+        out[key.strip()] = value
+    return out
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from adpkit.experiments import registry
+
+    reg = registry()
+    width = max(len(n) for n in reg) if reg else 0
+    for name, exp in reg.items():
+        print(f"{name:<{width}}  {exp.description}")
+    return 0
+
+
+def _print_checks(record) -> None:  # type: ignore[no-untyped-def]
+    for n in record.result.notes:
+        print(f"  note: {n}")
+    for c in record.checks:
+        status = "pass" if c.passed else "FAIL"
+        print(f"  {status}  {c.metric} = {c.value:.6g}  (reference {c.reference:.6g} {c.tolerance})")
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from adpkit.experiments import get_experiment
+    from adpkit.experiments._runner import metrics_payload, run_experiment
+
+    exp = get_experiment(args.name)
+    config = exp.make_config(quick=args.quick, overrides=_parse_sets(args.set))
+    out = None if args.no_write else Path(args.out)
+    if not args.json:
+        print(f"running {exp.name}{' (quick)' if args.quick else ''} ...", file=sys.stderr)
+    record = run_experiment(exp, config, seed=args.seed, out=out, figures=not args.no_plots)
+    if args.json:
+        print(json.dumps(metrics_payload(record)))
+    else:
+        print(f"{exp.name}: {'all checks pass' if record.passed else 'SOME CHECKS FAIL'} "
+              f"({record.seconds:.1f}s)")
+        _print_checks(record)
+        for k, v in record.result.metrics.items():
+            print(f"  {k} = {v}")
+        if record.folder is not None:
+            print(f"results written to {record.folder}")
+    return 0 if record.passed or not args.strict else 1
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from adpkit.experiments import registry
+    from adpkit.experiments._runner import run_experiment, summary_markdown, write_text_atomic
+
+    reg = registry()
+    names = args.only or list(reg)
+    for n in names:
+        if n not in reg:
+            print(f"error: unknown experiment {n!r}; registered: {', '.join(reg)}", file=sys.stderr)
+            return 2
+    out = Path(args.out)
+    records, failures = [], {}
+    t_all = time.perf_counter()
+    for i, name in enumerate(names, 1):
+        exp = reg[name]
+        print(f"[{i}/{len(names)}] {name} ...", file=sys.stderr, flush=True)
+        try:
+            config = exp.make_config(quick=args.quick)
+            rec = run_experiment(exp, config, seed=args.seed, out=out, figures=not args.no_plots)
+        except Exception as exc:  # one failing experiment must not lose the others' results
+            failures[name] = f"{type(exc).__name__}: {exc}".replace("|", "/").replace("\n", " ")
+            print(f"[{i}/{len(names)}] {name} FAILED: {failures[name]}", file=sys.stderr)
+            if args.verbose:
+                traceback.print_exc()
+            continue
+        records.append(rec)
+        status = "pass" if rec.passed else "FAIL"
+        print(f"[{i}/{len(names)}] {name} {status} ({rec.seconds:.1f}s)", file=sys.stderr, flush=True)
+    summary = out / "summary.md"
+    write_text_atomic(summary, summary_markdown(records, failures))
+    n_fail = sum(not r.passed for r in records) + len(failures)
+    print(f"{len(records) + len(failures)} experiments in {time.perf_counter() - t_all:.1f}s, "
+          f"{n_fail} with failing checks or errors")
+    print(f"results: {out.resolve()}/<experiment>/  report: {summary.resolve()}")
+    return 1 if (args.strict and n_fail) else 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="adpkit", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("list", help="registered experiments with one-line descriptions")
+    s.set_defaults(func=_cmd_list)
+
+    s = sub.add_parser("run", help="run one experiment and write its folder")
+    s.add_argument("name")
+    s.add_argument("--quick", action="store_true", help="short settings for a fast check")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", default="results")
+    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field (repeatable)")
+    s.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    s.add_argument("--no-write", action="store_true", help="do not write a run folder")
+    s.add_argument("--no-plots", action="store_true", help="skip the figures")
+    s.add_argument("--strict", action="store_true", help="exit 1 when a check fails")
+    s.set_defaults(func=_cmd_run)
+
+    s = sub.add_parser("reproduce", help="run every registered experiment and write summary.md")
+    s.add_argument("--quick", action="store_true")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", default="results")
+    s.add_argument("--only", nargs="+", metavar="NAME", help="run only these experiments")
+    s.add_argument("--no-plots", action="store_true")
+    s.add_argument("--strict", action="store_true", help="exit 1 when a check fails")
+    s.add_argument("--verbose", action="store_true", help="print tracebacks of failures")
+    s.set_defaults(func=_cmd_reproduce)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except AdpkitError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""Error hierarchy of adpkit.
+
+Every error is an :class:`AdpkitError` and also the matching builtin (``ValueError``,
+``TypeError``, ``RuntimeError``, ``ImportError``), so callers can catch either.
+Messages name the argument, what was expected and what was found.
+"""
+
+from __future__ import annotations
+
+
+class AdpkitError(Exception):
+    """Base class of every error raised by adpkit."""
+
+
+class ShapeError(AdpkitError, ValueError):
+    """An array has the wrong shape or number of dimensions."""
+
+
+class NonFiniteError(AdpkitError, ValueError):
+    """An input contains NaN or inf."""
+
+
+class NotPositiveDefiniteError(AdpkitError, ValueError):
+    """A weighting matrix is not symmetric positive (semi)definite as required."""
+
+
+class NotStabilizingError(AdpkitError, ValueError):
+    """An initial policy that must be admissible (stabilizing) is not."""
+
+
+class NotStabilizableError(AdpkitError, ValueError):
+    """(A, B) is not stabilizable or (A, Q) not detectable: no stabilizing Riccati solution."""
+
+
+class InsufficientExcitationError(AdpkitError, ValueError):
+    """Data are not persistently exciting: the least-squares regressor is rank deficient."""
+
+
+class UnknownOptionError(AdpkitError, ValueError):
+    """A string option or configuration key is not one of the valid ones."""
+
+
+class InvalidParameterError(AdpkitError, ValueError):
+    """A parameter has an invalid value (sign, range, type)."""
+
+
+class DivergenceError(AdpkitError, RuntimeError):
+    """A run diverged (state beyond a bound, NaN/inf weights) and was stopped."""
+
+
+class BackwardEscapeError(DivergenceError):
+    """A backward-in-time weight ODE escaped to infinity before reaching t0."""
+
+
+class MissingDependencyError(AdpkitError, ImportError):
+    """An optional dependency is not installed; the message names the pip extra."""
+
+
+class ConvergenceWarning(UserWarning):
+    """An iterative method stopped before meeting its tolerance."""
+
+
+def missing_dependency(package: str, extra: str) -> MissingDependencyError:
+    """Build the error raised when optional ``package`` (pip extra ``extra``) is absent."""
+    return MissingDependencyError(
+        f"this feature needs the optional package {package!r}; install it with "
+        f"`pip install 'adpkit[{extra}]'` (or `pip install {package}`)"
+    )

@@ -1,0 +1,1 @@
+"""Online learning algorithms (explicit state: init / update)."""

@@ -1,0 +1,71 @@
+"""Pure plotting helpers returning matplotlib Figures; matplotlib is imported lazily."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from adpkit.errors import missing_dependency
+
+
+def pyplot() -> Any:
+    """matplotlib.pyplot with the non-interactive Agg backend, or a clear error."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise missing_dependency("matplotlib", "plots") from exc
+    return plt
+
+
+def lines_with_references(
+    x: np.ndarray,
+    series: np.ndarray,
+    labels: Sequence[str],
+    references: Sequence[float] | None = None,
+    *,
+    title: str = "",
+    xlabel: str = "iteration",
+    ylabel: str = "",
+    ax: Any = None,
+) -> Any:
+    """Plot each column of ``series`` against ``x`` with optional dashed reference lines.
+
+    Returns the Figure.
+    """
+    plt = pyplot()
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 4))
+    else:
+        fig = ax.figure
+    series = np.asarray(series)
+    series = series.reshape(len(x), -1)
+    for j in range(series.shape[1]):
+        (line,) = ax.plot(x, series[:, j], label=labels[j] if j < len(labels) else None)
+        if references is not None and j < len(references):
+            ax.axhline(references[j], color=line.get_color(), ls="--", lw=0.9)
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if labels:
+        ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def phase_plot(trajectories: dict[str, np.ndarray], *, title: str = "") -> Any:
+    """x2 against x1 for each named (T+1, 2) trajectory; returns the Figure."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5, 5))
+    for label, X in trajectories.items():
+        ax.plot(X[:, 0], X[:, 1], marker=".", ms=3, label=label)
+    ax.set_xlabel("x1")
+    ax.set_ylabel("x2")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig

@@ -1,0 +1,151 @@
+"""Batched closed-loop rollouts: DT maps and CT integration, returning a :class:`Trajectory`.
+
+DT: x_{k+1} = f(x_k) + g(x_k) u_k with u_k = policy(x_k, k), stage cost r_k = r(x_k, u_k) and
+accumulated cost J = sum_k r_k. Initial states may be batched: x0 of shape (B, n) gives states
+of shape (T+1, B, n).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from adpkit._typing import ArrayLike, FloatArray
+from adpkit._validation import as_float_array, check_last_axis, check_positive
+from adpkit.errors import DivergenceError, InvalidParameterError
+from adpkit.systems.base import ContinuousTimeSystem, DiscreteTimeSystem
+
+Policy = Callable[[FloatArray, int], FloatArray]
+"""A feedback law u = policy(x, k) for x of shape (..., n) returning (..., m)."""
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A (batch of) closed-loop run(s).
+
+    Attributes
+    ----------
+    t : (T+1,) sample times (k * dt for DT)
+    states : (T+1, n) or (T+1, B, n)
+    inputs : (T, m) or (T, B, m); for CT, the input at each sample, (T+1, ...)
+    stage_costs : (T, ...) r(x_k, u_k), or None when no cost was given
+    accumulated_cost : (...) sum of the stage costs (CT: integral), or None
+    """
+
+    t: FloatArray
+    states: FloatArray
+    inputs: FloatArray
+    stage_costs: FloatArray | None
+    accumulated_cost: FloatArray | None
+
+
+def linear_policy(K: ArrayLike) -> Policy:
+    """u = -K x as a :data:`Policy`."""
+    K = np.asarray(K, dtype=float)
+    return lambda x, k: -(x @ K.T)
+
+
+def simulate(
+    system: DiscreteTimeSystem,
+    policy: Policy,
+    x0: ArrayLike,
+    n_steps: int,
+    cost: object | None = None,
+    *,
+    divergence_bound: float = 1e8,
+    dt: float = 1.0,
+) -> Trajectory:
+    """Roll out u_k = policy(x_k, k) on a DT system from x0 (n,) or a batch (B, n).
+
+    ``cost`` is any object with ``stage(x, u)`` (e.g. :class:`~adpkit.QuadraticCost`).
+    Raises :class:`DivergenceError` when a state leaves ``|x| < divergence_bound`` or turns NaN.
+    """
+    if not isinstance(system, DiscreteTimeSystem):
+        raise InvalidParameterError(
+            f"system must be a DiscreteTimeSystem, got {type(system).__name__}; "
+            "use simulate_ct for continuous-time systems"
+        )
+    x = as_float_array("x0", x0)
+    check_last_axis("x0", x, system.n_states)
+    if int(n_steps) < 0:
+        raise InvalidParameterError(f"n_steps must be >= 0, got {n_steps}")
+    T = int(n_steps)
+    X = np.empty((T + 1,) + x.shape)
+    U = np.empty((T,) + x.shape[:-1] + (system.n_inputs,))
+    X[0] = x
+    for k in range(T):
+        u = np.asarray(policy(X[k], k), dtype=float)
+        U[k] = np.broadcast_to(u, U[k].shape)
+        X[k + 1] = system.step(X[k], U[k])
+        _check_bounded(X[k + 1], divergence_bound, k + 1)
+    r = None if cost is None else np.asarray(cost.stage(X[:-1], U))  # type: ignore[attr-defined]
+    J = None if r is None else r.sum(axis=0)
+    return Trajectory(np.arange(T + 1) * dt, X, U, r, J)
+
+
+def simulate_ct(
+    system: ContinuousTimeSystem,
+    policy: Callable[[FloatArray, float], FloatArray],
+    x0: ArrayLike,
+    t_final: float,
+    cost: object | None = None,
+    *,
+    n_samples: int = 201,
+    t0: float = 0.0,
+    disturbance: Callable[[float], FloatArray] | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    divergence_bound: float = 1e8,
+) -> Trajectory:
+    """Integrate xdot = f + g u(x, t) (+ k d(t)) with the running cost as an extra state.
+
+    ``x0`` is (n,) or (B, n). The accumulated cost is int_{t0}^{tf} Q(x) + W(u) dt
+    (``cost`` needs ``stage(x, u)``), integrated with the states by ``solve_ivp`` (RK45).
+    """
+    from scipy.integrate import solve_ivp
+
+    x0 = as_float_array("x0", x0)
+    check_last_axis("x0", x0, system.n_states)
+    check_positive("t_final - t0", float(t_final) - float(t0))
+    shape = x0.shape
+
+    def u_of(x: FloatArray, t: float) -> FloatArray:
+        return np.asarray(policy(x, t), dtype=float)
+
+    def rhs(t: float, z: FloatArray) -> FloatArray:
+        x = z[: x0.size].reshape(shape)
+        u = u_of(x, t)
+        d = None if disturbance is None else np.broadcast_to(
+            np.asarray(disturbance(t), float), shape[:-1] + (system.n_disturbances,)
+        )
+        dx = system.xdot(x, u, d)
+        dJ = np.zeros(shape[:-1]) if cost is None else cost.stage(x, u)  # type: ignore[attr-defined]
+        return np.concatenate([dx.ravel(), np.ravel(dJ)])
+
+    def escaped(t: float, z: FloatArray) -> float:
+        return divergence_bound - float(np.max(np.abs(z[: x0.size])))
+
+    escaped.terminal = True  # type: ignore[attr-defined]
+    t_eval = np.linspace(t0, t_final, int(n_samples))
+    z0 = np.concatenate([x0.ravel(), np.zeros(int(np.prod(shape[:-1])))])
+    sol = solve_ivp(rhs, (t0, t_final), z0, t_eval=t_eval, rtol=rtol, atol=atol, events=escaped)
+    if sol.status != 0 or sol.y.shape[1] != len(t_eval):
+        raise DivergenceError(
+            f"CT simulation stopped at t = {sol.t[-1]:.6g} of {t_final}: {sol.message} "
+            f"(state bound {divergence_bound:g})"
+        )
+    X = sol.y[: x0.size].T.reshape((len(t_eval),) + shape)
+    U = np.stack([u_of(X[i], float(t)) for i, t in enumerate(t_eval)])
+    Jt = sol.y[x0.size :].T.reshape((len(t_eval),) + shape[:-1])
+    r = None if cost is None else cost.stage(X, U)  # type: ignore[attr-defined]
+    return Trajectory(t_eval, X, U, r, None if cost is None else Jt[-1])
+
+
+def _check_bounded(x: FloatArray, bound: float, k: int) -> None:
+    if not np.all(np.isfinite(x)) or np.max(np.abs(x)) > bound:
+        raise DivergenceError(
+            f"closed loop diverged at step {k}: max |x| = {np.max(np.abs(x)):.3g} "
+            f"exceeds the bound {bound:g} (or is not finite)"
+        )
