@@ -1,5 +1,6 @@
-"""Running costs Q(x) + W(u): quadratic (and, in later modules, tanh-saturated and game costs)."""
+"""Running costs Q(x) + W(u): quadratic and tanh-saturated."""
 
 from adpkit.costs.quadratic import QuadraticCost
+from adpkit.costs.saturated import TanhSaturatedCost
 
-__all__ = ["QuadraticCost"]
+__all__ = ["QuadraticCost", "TanhSaturatedCost"]
