@@ -59,7 +59,9 @@ def as_square(name: str, value: ArrayLike, n: int | None = None) -> FloatArray:
     return arr
 
 
-def as_symmetric(name: str, value: ArrayLike, n: int | None = None, rtol: float = 1e-10) -> FloatArray:
+def as_symmetric(
+    name: str, value: ArrayLike, n: int | None = None, rtol: float = 1e-10
+) -> FloatArray:
     """A finite symmetric matrix (returned exactly symmetrized)."""
     M = as_square(name, value, n)
     scale = max(1.0, float(np.max(np.abs(M))))

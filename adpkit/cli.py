@@ -40,7 +40,9 @@ def _print_checks(record) -> None:  # type: ignore[no-untyped-def]
         print(f"  note: {n}")
     for c in record.checks:
         status = "pass" if c.passed else "FAIL"
-        print(f"  {status}  {c.metric} = {c.value:.6g}  (reference {c.reference:.6g} {c.tolerance})")
+        print(
+            f"  {status}  {c.metric} = {c.value:.6g}  (reference {c.reference:.6g} {c.tolerance})"
+        )
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -56,8 +58,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(metrics_payload(record)))
     else:
-        print(f"{exp.name}: {'all checks pass' if record.passed else 'SOME CHECKS FAIL'} "
-              f"({record.seconds:.1f}s)")
+        print(
+            f"{exp.name}: {'all checks pass' if record.passed else 'SOME CHECKS FAIL'} "
+            f"({record.seconds:.1f}s)"
+        )
         _print_checks(record)
         for k, v in record.result.metrics.items():
             print(f"  {k} = {v}")
@@ -93,12 +97,16 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             continue
         records.append(rec)
         status = "pass" if rec.passed else "FAIL"
-        print(f"[{i}/{len(names)}] {name} {status} ({rec.seconds:.1f}s)", file=sys.stderr, flush=True)
+        print(
+            f"[{i}/{len(names)}] {name} {status} ({rec.seconds:.1f}s)", file=sys.stderr, flush=True
+        )
     summary = out / "summary.md"
     write_text_atomic(summary, summary_markdown(records, failures))
     n_fail = sum(not r.passed for r in records) + len(failures)
-    print(f"{len(records) + len(failures)} experiments in {time.perf_counter() - t_all:.1f}s, "
-          f"{n_fail} with failing checks or errors")
+    print(
+        f"{len(records) + len(failures)} experiments in {time.perf_counter() - t_all:.1f}s, "
+        f"{n_fail} with failing checks or errors"
+    )
     print(f"results: {out.resolve()}/<experiment>/  report: {summary.resolve()}")
     return 1 if (args.strict and n_fail) else 0
 
@@ -115,8 +123,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quick", action="store_true", help="short settings for a fast check")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", default="results")
-    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config field (repeatable)")
+    s.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config field (repeatable)",
+    )
     s.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     s.add_argument("--no-write", action="store_true", help="do not write a run folder")
     s.add_argument("--no-plots", action="store_true", help="skip the figures")

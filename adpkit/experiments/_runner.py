@@ -57,7 +57,12 @@ def evaluate_checks(checks: list[Check], metrics: dict[str, float]) -> list[Chec
         value = float(metrics.get(c.metric, float("nan")))
         out.append(
             CheckOutcome(
-                c.metric, value, float(c.reference), c.describe_tolerance(), c.passed(value), c.source
+                c.metric,
+                value,
+                float(c.reference),
+                c.describe_tolerance(),
+                c.passed(value),
+                c.source,
             )
         )
     return out
@@ -81,7 +86,14 @@ def run_experiment(
         if figures and experiment.plot is not None:
             figs = dict(experiment.plot(result))
         folder = write_run_folder(
-            Path(out) / experiment.name, experiment.name, config, seed, result, checks, figs, seconds
+            Path(out) / experiment.name,
+            experiment.name,
+            config,
+            seed,
+            result,
+            checks,
+            figs,
+            seconds,
         )
     return RunRecord(experiment.name, config, seed, result, checks, seconds, folder)
 
@@ -134,7 +146,9 @@ def write_run_folder(
         (tmp / "config.json").write_text(
             json.dumps({"experiment": name, "seed": seed, "config": _jsonable(config)}, indent=2)
         )
-        np.savez_compressed(tmp / "arrays.npz", **{k: np.asarray(v) for k, v in result.arrays.items()})
+        np.savez_compressed(
+            tmp / "arrays.npz", **{k: np.asarray(v) for k, v in result.arrays.items()}
+        )
         for fig_name, fig in figures.items():
             fig.savefig(tmp / f"{fig_name}.png", dpi=110, bbox_inches="tight")
             _close(fig)

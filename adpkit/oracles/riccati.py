@@ -1,6 +1,7 @@
 """Exact answers for LQ problems: DARE, CARE and Lyapunov policy costs.
 
-DARE (S0-02): A^T P A - P + Q - A^T P B (B^T P B + R)^{-1} B^T P A = 0, K = (R + B^T P B)^{-1} B^T P A.
+DARE (S0-02): A^T P A - P + Q - A^T P B (B^T P B + R)^{-1} B^T P A = 0,
+              K = (R + B^T P B)^{-1} B^T P A.
 CARE:         A^T P + P A + Q - P B R^{-1} B^T P = 0,                   K = R^{-1} B^T P.
 Both with the convention u = -K x and V*(x) = x^T P x.
 """
@@ -51,7 +52,7 @@ def _lq_data(
 def _uncontrollable_modes(
     A: FloatArray, B: FloatArray, unstable: np.ndarray, tol: float = 1e-9
 ) -> list[complex]:
-    """Eigenvalues lam (selected by ``unstable``) failing the PBH rank test rank[A - lam I, B] = n."""
+    """Eigenvalues lam (selected by ``unstable``) failing the PBH test rank[A - lam I, B] = n."""
     n = A.shape[0]
     bad = []
     for lam in np.linalg.eigvals(A)[unstable(np.linalg.eigvals(A))]:
@@ -85,14 +86,18 @@ def _check_stabilizable_detectable(
         )
 
 
-def dare_residual(A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, P: FloatArray) -> float:
+def dare_residual(
+    A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, P: FloatArray
+) -> float:
     """Max abs entry of A^T P A - P + Q - A^T P B (R + B^T P B)^{-1} B^T P A."""
     BtPA = B.T @ P @ A
     res = A.T @ P @ A - P + Q - BtPA.T @ np.linalg.solve(R + B.T @ P @ B, BtPA)
     return float(np.max(np.abs(res)))
 
 
-def care_residual(A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, P: FloatArray) -> float:
+def care_residual(
+    A: FloatArray, B: FloatArray, Q: FloatArray, R: FloatArray, P: FloatArray
+) -> float:
     """Max abs entry of A^T P + P A + Q - P B R^{-1} B^T P."""
     PB = P @ B
     res = A.T @ P + P @ A + Q - PB @ np.linalg.solve(R, PB.T)

@@ -86,7 +86,10 @@ class ContinuousTimeSystem(ControlAffineSystem):
 
 
 def numerical_jacobian(fun, x: ArrayLike, eps: float = 1e-6) -> FloatArray:  # type: ignore[no-untyped-def]
-    """Central-difference Jacobian of a batched map ``fun``: (..., n) -> (..., p) gives (..., p, n)."""
+    """Central-difference Jacobian of a batched map ``fun``.
+
+    ``fun`` maps (..., n) -> (..., p); the result has shape (..., p, n).
+    """
     x = np.asarray(x, dtype=float)
     n = x.shape[-1]
     cols = []

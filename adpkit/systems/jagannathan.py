@@ -28,7 +28,8 @@ def online_example1() -> DiscreteLinearSystem:
 def offline_example1() -> DiscreteLinearSystem:
     """S0-05a example 1: A = [[0.3, -0.8], [0.8, 1.8]], B = [0, -1]^T.
 
-    DARE (Q = I, R = 1): u = [0.690966, 1.340499] x, P = [[1.733707, 0.761247], [0.761247, 4.242634]].
+    DARE (Q = I, R = 1): u = [0.690966, 1.340499] x,
+    P = [[1.733707, 0.761247], [0.761247, 4.242634]].
     """
     return DiscreteLinearSystem([[0.3, -0.8], [0.8, 1.8]], [[0.0], [-1.0]])
 
