@@ -21,11 +21,12 @@ linearization is the LQ reference (S1-08). Reference: Int. J. Robust Nonlinear C
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from adpkit._typing import FloatArray
-from adpkit.errors import InvalidParameterError
+from adpkit.errors import InvalidParameterError, missing_dependency
 from adpkit.systems.base import ContinuousTimeSystem
 
 
@@ -65,6 +66,45 @@ class RTAC(ContinuousTimeSystem):
         e, D = self.eps, self._D(x)
         z = np.zeros_like(D)
         return np.stack([z, 1.0 / D, z, -e * np.cos(x[..., 2]) / D], axis=-1)[..., None]
+
+    def f_jacobian(self, x: FloatArray) -> FloatArray:
+        """Analytic df/dx, shape (..., 4, 4)."""
+        x = np.asarray(x, dtype=float)
+        e, D = self.eps, self._D(x)
+        x1, x2, x3, x4 = np.moveaxis(x, -1, 0)
+        s, c = np.sin(x3), np.cos(x3)
+        dD3 = 2 * e**2 * c * s  # dD/dx3
+        N2 = -x1 + e * x4**2 * s  # f2 = N2 / D
+        N4 = e * c * (x1 - e * x4**2 * s)  # f4 = N4 / D
+        dN4_3 = -e * s * (x1 - e * x4**2 * s) - e**2 * c**2 * x4**2
+        J = np.zeros(x.shape + (4,))
+        J[..., 0, 1] = 1.0
+        J[..., 1, 0] = -1.0 / D
+        J[..., 1, 2] = e * x4**2 * c / D - N2 * dD3 / D**2
+        J[..., 1, 3] = 2 * e * x4 * s / D
+        J[..., 2, 3] = 1.0
+        J[..., 3, 0] = e * c / D
+        J[..., 3, 2] = dN4_3 / D - N4 * dD3 / D**2
+        J[..., 3, 3] = -2 * e**2 * c * x4 * s / D
+        return J
+
+    def casadi_rhs(self, x: Any, u: Any, d: Any = None) -> Any:
+        """f(x) + g(x) u (+ k(x) d) as a CasADi expression (for ``solve_ocp_nlp``).
+
+        x : (4, 1) and u, d : (1, 1) CasADi symbols (casadi is imported lazily).
+        """
+        try:
+            import casadi as ca
+        except ImportError as exc:
+            raise missing_dependency("casadi", "bench") from exc
+        e = self.eps
+        s, c = ca.sin(x[2]), ca.cos(x[2])
+        D = 1 - e**2 * c**2
+        w = 0 if d is None else d[0]
+        # (xi'', theta'') of the coupled equations, with the torque u and the force w
+        xi_dd = (-x[0] + e * x[3] ** 2 * s - e * c * u[0] + w) / D
+        th_dd = (e * c * (x[0] - e * x[3] ** 2 * s) + u[0] - e * c * w) / D
+        return ca.vertcat(x[1], xi_dd, x[3], th_dd)
 
     def linearization(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(A, B, E) of the linearization at x = 0."""
