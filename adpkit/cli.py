@@ -1,4 +1,4 @@
-"""Command-line program: ``adpkit list | run | reproduce``.
+"""Command-line program: ``adpkit list | run | reproduce | sweep``.
 
 A thin layer over :mod:`adpkit.experiments`; every number it prints comes from a run.
 """
@@ -111,6 +111,25 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 1 if (args.strict and n_fail) else 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from adpkit.sweep import parse_grid, parse_seeds, run_sweep
+
+    table = run_sweep(
+        args.name,
+        parse_grid(args.grid),
+        parse_seeds(args.seeds),
+        args.out,
+        quick=args.quick,
+        engine=args.engine,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        plots=args.plots,
+        log=lambda msg: print(msg, file=sys.stderr, flush=True),
+    )
+    print(f"sweep table: {table.resolve()}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="adpkit", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -145,6 +164,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--strict", action="store_true", help="exit 1 when a check fails")
     s.add_argument("--verbose", action="store_true", help="print tracebacks of failures")
     s.set_defaults(func=_cmd_reproduce)
+
+    s = sub.add_parser("sweep", help="run an experiment over a grid and seeds (resumable)")
+    s.add_argument("name")
+    s.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2",
+                   help="values of one config field (repeatable; product over keys)")
+    s.add_argument("--seeds", default="0", help="e.g. 0-4 or 1,5,9")
+    s.add_argument("--quick", action="store_true")
+    s.add_argument("--out", default="results")
+    s.add_argument("--engine", default="serial", choices=["serial", "processes", "dask"])
+    s.add_argument("--workers", type=int, default=2)
+    s.add_argument("--scheduler", default=None, help="address of a running Dask scheduler")
+    s.add_argument("--plots", action="store_true", help="write figures for every point")
+    s.set_defaults(func=_cmd_sweep)
     return p
 
 

@@ -74,28 +74,27 @@ def run_experiment(
     seed: int = 0,
     out: str | os.PathLike[str] | None = None,
     figures: bool = True,
+    folder: str | os.PathLike[str] | None = None,
 ) -> RunRecord:
-    """Run ``experiment`` with ``config`` and ``np.random.default_rng(seed)``; write to ``out``."""
+    """Run ``experiment`` with ``config`` and ``np.random.default_rng(seed)``.
+
+    The run folder is ``out/<experiment name>`` (or ``folder`` when given); nothing is written
+    when both are None.
+    """
     t0 = time.perf_counter()
     result = experiment.run(config, np.random.default_rng(seed))
     seconds = time.perf_counter() - t0
     checks = evaluate_checks(experiment.checks(config), result.metrics)
-    folder = None
-    if out is not None:
-        figs = {}
-        if figures and experiment.plot is not None:
-            figs = dict(experiment.plot(result))
-        folder = write_run_folder(
-            Path(out) / experiment.name,
-            experiment.name,
-            config,
-            seed,
-            result,
-            checks,
-            figs,
-            seconds,
+    target = Path(folder) if folder is not None else None
+    if target is None and out is not None:
+        target = Path(out) / experiment.name
+    written = None
+    if target is not None:
+        figs = dict(experiment.plot(result)) if (figures and experiment.plot is not None) else {}
+        written = write_run_folder(
+            target, experiment.name, config, seed, result, checks, figs, seconds
         )
-    return RunRecord(experiment.name, config, seed, result, checks, seconds, folder)
+    return RunRecord(experiment.name, config, seed, result, checks, seconds, written)
 
 
 def _jsonable(obj: Any) -> Any:

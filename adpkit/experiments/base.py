@@ -3,13 +3,16 @@
 An experiment module defines a frozen ``Config`` dataclass (every UNKNOWN of the spec is a
 field with a documented default), ``run(config, rng) -> Result``, optional
 ``plot(result) -> dict[str, Figure]`` and ``checks(config) -> list[Check]``, and registers
-itself with :func:`register`. The CLI finds every module of this package automatically.
+itself with :func:`register`. The CLI finds every module of this package automatically, and
+also imports the modules named in the environment variable ``ADPKIT_EXPERIMENTS`` (comma
+separated), so users can register their own experiments.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -121,6 +124,10 @@ def registry() -> dict[str, Experiment]:
     for info in pkgutil.iter_modules(pkg.__path__):
         if not info.name.startswith("_") and info.name != "base":
             importlib.import_module(f"{pkg.__name__}.{info.name}")
+    # user experiments: modules named in ADPKIT_EXPERIMENTS (comma separated) register too
+    for module in os.environ.get("ADPKIT_EXPERIMENTS", "").split(","):
+        if module.strip():
+            importlib.import_module(module.strip())
     return dict(sorted(_REGISTRY.items()))
 
 
