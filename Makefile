@@ -15,7 +15,7 @@ $(VENV)/.demo-installed: $(BIN)/python pyproject.toml
 	touch $@
 
 $(VENV)/.test-installed: $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install -e '.[plots,progress,test,dev]'
+	$(BIN)/python -m pip install -e '.[plots,progress,test,dev,bench]'
 	touch $@
 
 demo: $(VENV)/.demo-installed
@@ -28,8 +28,7 @@ test: $(VENV)/.test-installed
 lint: $(VENV)/.test-installed
 	$(BIN)/ruff check adpkit tests benchmarks examples
 
-bench: $(VENV)/.test-installed
-	$(BIN)/python -m pip install -e '.[bench]'
+bench: $(VENV)/.test-installed  ## every benchmark table (bench extra is in the test install)
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
