@@ -10,11 +10,11 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip >/dev/null
 
-$(VENV)/.demo-installed: $(BIN)/python pyproject.toml
+$(VENV)/.demo-installed: $(BIN)/python pyproject.toml Makefile
 	$(BIN)/python -m pip install -e '.[plots,progress]'
 	touch $@
 
-$(VENV)/.test-installed: $(BIN)/python pyproject.toml
+$(VENV)/.test-installed: $(BIN)/python pyproject.toml Makefile
 	$(BIN)/python -m pip install -e '.[plots,progress,test,dev,bench]'
 	touch $@
 
