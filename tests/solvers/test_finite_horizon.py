@@ -1,0 +1,252 @@
+"""Finite-horizon NN least-squares HJB/HJI solver: Riccati DE oracle (C2), tensor vs per-point
+right-hand side, constrained inputs (C4), HJI saddle point (C5), residuals and bad input."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from adpkit.bases import PolynomialBasis, QuadraticBasis
+from adpkit.costs import QuadraticCost, TanhSaturatedCost
+from adpkit.errors import (
+    BackwardEscapeError,
+    InsufficientExcitationError,
+    InvalidParameterError,
+    ShapeError,
+)
+from adpkit.oracles.finite_horizon import riccati_de
+from adpkit.simulate import simulate_ct
+from adpkit.solvers.finite_horizon import (
+    FiniteHorizonOptions,
+    TerminalProjectionWarning,
+    grid_mesh,
+    hji_hamiltonian,
+    random_mesh,
+    solve_finite_horizon,
+)
+from adpkit.systems.base import ContinuousTimeSystem
+from adpkit.systems.linear import ContinuousLinearSystem
+from adpkit.systems.rtac import RTAC
+
+A_S104 = np.array([[2.0, 3.0], [5.0, 6.0]])
+B_S104 = np.diag([1.0, 2.0])
+TIGHT = FiniteHorizonOptions(method="DOP853", rtol=1e-12, atol=1e-12)
+
+
+@dataclass(frozen=True)
+class _Chained(ContinuousTimeSystem):
+    """xdot1 = u1, xdot2 = u2, xdot3 = x1 u2 (S1-05), a test double of the experiment's system."""
+
+    n_states: int = 3
+    n_inputs: int = 2
+
+    def f(self, x):
+        return np.zeros_like(np.asarray(x, dtype=float))
+
+    def g(self, x):
+        x = np.asarray(x, dtype=float)
+        G = np.zeros(x.shape[:-1] + (3, 2))
+        G[..., 0, 0] = G[..., 1, 1] = 1.0
+        G[..., 2, 1] = x[..., 0]
+        return G
+
+
+CHAINED_BASIS = PolynomialBasis(3, (2, 4))
+
+
+@pytest.mark.parametrize("rhs", ["tensor", "points"])
+def test_C2_quadratic_basis_equals_riccati_de(rhs):
+    system = ContinuousLinearSystem(A_S104, B_S104)
+    basis = QuadraticBasis(2)
+    res = solve_finite_horizon(system, QuadraticCost(np.eye(2), np.eye(2)), basis,
+                               grid_mesh(-1, 1, 5, 2), 10.0,
+                               options=FiniteHorizonOptions(rhs=rhs, method="DOP853",
+                                                            rtol=1e-12, atol=1e-12))
+    oracle = riccati_de(A_S104, B_S104, np.eye(2), np.eye(2), 10.0)
+    ts = np.linspace(0.0, 10.0, 41)
+    err = max(np.max(np.abs(res.weights_at(t) - basis.weights_from_P(oracle(t)))) for t in ts)
+    assert err < 1e-8
+    for t, printed in {0.0: [3.1610, 5.6467, 3.6777], 9.5: [2.6733, 5.4665, 3.6106],
+                       9.9: [0.1453, 0.1492, 0.2053]}.items():
+        np.testing.assert_allclose(res.weights_at(t), printed, atol=6e-5)
+    # exact basis: HJB residual on held-out states is at rounding level
+    assert res.hjb_residual_max < 1e-8
+    assert res.projection_residual == 0.0
+
+
+def test_terminal_matrix_and_random_mesh_match_riccati(rng):
+    system = ContinuousLinearSystem(A_S104, B_S104)
+    basis = QuadraticBasis(2)
+    S = 10 * np.eye(2)
+    res = solve_finite_horizon(system, QuadraticCost(np.eye(2), np.eye(2)), basis,
+                               random_mesh(-1, 1, 30, rng, 2), 10.0, terminal_cost=S,
+                               options=TIGHT)
+    oracle = riccati_de(A_S104, B_S104, np.eye(2), np.eye(2), 10.0, terminal_weight=S)
+    for t in (0.0, 5.0, 9.7, 10.0):
+        np.testing.assert_allclose(res.weights_at(t), basis.weights_from_P(oracle(t)), atol=1e-8)
+    # the NN feedback is the Riccati feedback, so its closed-loop cost is x0^T P(0) x0
+    x0 = np.array([2.0, 2.0])
+    cost = QuadraticCost(np.eye(2), np.eye(2))
+    traj = simulate_ct(system, res.control, x0, 10.0, cost, rtol=1e-10, atol=1e-12)
+    J = traj.accumulated_cost + traj.states[-1] @ S @ traj.states[-1]
+    assert J == pytest.approx(oracle.cost(x0), rel=1e-6)
+
+
+def test_hji_quadratic_basis_equals_game_riccati_de():
+    A, B, E = RTAC().linearization()
+    Q = np.diag([1.0, 0.1, 0.1, 0.1])
+    system = ContinuousLinearSystem(A, B, E)
+    basis = QuadraticBasis(4)
+    res = solve_finite_horizon(system, QuadraticCost(Q, np.eye(1)), basis,
+                               grid_mesh(-1, 1, 3, 4), 20.0, gamma=10.0, options=TIGHT)
+    oracle = riccati_de(A, B, Q, np.eye(1), 20.0, E=E, gamma=10.0)
+    for t in (0.0, 10.0, 19.0):
+        np.testing.assert_allclose(res.weights_at(t), basis.weights_from_P(oracle(t)), atol=1e-8)
+    x = np.array([0.3, -0.2, 0.5, 0.1])
+    np.testing.assert_allclose(res.control(x, 0.0), -oracle.gain(0.0) @ x, atol=1e-8)
+    np.testing.assert_allclose(res.disturbance(x, 0.0), oracle.disturbance_gain(0.0) @ x,
+                               atol=1e-8)
+
+
+@pytest.mark.parametrize("gamma", [None, 3.0])
+def test_tensor_rhs_equals_points_rhs(gamma, rng):
+    if gamma is None:
+        system, basis, L = _Chained(), CHAINED_BASIS, 21
+        cost = QuadraticCost(np.eye(3), np.diag([1.0, 2.0]))
+        mesh = grid_mesh(-1, 1, 7, 3)
+    else:
+        system, basis, L = RTAC(), PolynomialBasis(4, (2, 4)), 45
+        cost = QuadraticCost(np.diag([1.0, 0.1, 0.1, 0.1]), np.eye(1))
+        mesh = random_mesh(-1, 1, 400, rng, 4)
+    res = solve_finite_horizon(system, cost, basis, mesh, 0.5, gamma=gamma,
+                               options=FiniteHorizonOptions(n_validation=0))
+    prob = res.problem
+    prob.build_tensor()
+    for _ in range(5):
+        w = rng.standard_normal(L)
+        a, b = prob.rhs_tensor(0.0, w), prob.rhs_points(0.0, w)
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-11 * np.abs(b).max())
+    # naive loop over mesh points of eq. (17) with C(w)_i = w^T M(x_i) w
+    w = rng.standard_normal(L)
+    rows = []
+    for x in mesh:
+        J, g = basis.jacobian(x), system.g(x)
+        N = 0.25 * g @ np.linalg.solve(cost.R, g.T)
+        if gamma is not None:
+            k = system.k(x)
+            N = N - k @ k.T / (4 * gamma**2)
+        rows.append(-(J @ system.f(x)) @ w + w @ (J @ N @ J.T) @ w - cost.state_cost(x))
+    naive = np.linalg.lstsq(basis(mesh), np.array(rows), rcond=None)[0]
+    np.testing.assert_allclose(prob.rhs_points(0.0, w), naive, rtol=1e-9, atol=1e-12)
+
+
+def test_chained_short_horizon_integrates_and_long_horizon_escapes():
+    cost = QuadraticCost(np.eye(3), np.eye(2))
+    mesh = grid_mesh(-1, 1, 9, 3)
+    res = solve_finite_horizon(_Chained(), cost, CHAINED_BASIS, mesh, 3.0)
+    assert res.weights.shape == (201, 21) and np.all(np.isfinite(res.weights))
+    assert 0 < res.hjb_residual_rms < np.inf
+    # seed-spec S1-05 "lesson from trials": Q = x^T x, R = I, phi = 0, 9^3 mesh, tf = 30 escapes
+    with pytest.raises(BackwardEscapeError, match=r"at t = [0-9.]+ .*mesh.*basis.*horizon"):
+        solve_finite_horizon(_Chained(), cost, CHAINED_BASIS, mesh, 30.0)
+
+
+def test_constrained_controls_never_exceed_bounds(rng):
+    A = np.array([[2.0, 1.0, 1.0], [1.0, -1.0, 0.0], [0.0, 0.0, 1.0]])
+    B = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
+    bounds = np.array([5.0, 20.0])
+    cost = TanhSaturatedCost(np.eye(3), np.eye(2), bounds)
+    basis = QuadraticBasis(3, "squares_first")
+    res = solve_finite_horizon(ContinuousLinearSystem(A, B), cost, basis,
+                               grid_mesh(-0.5, 0.5, 5, 3), 30.0)
+    assert res.rhs == "points"
+    x = rng.uniform(-50, 50, size=(500, 3))
+    for t in (0.0, 15.0, 29.9):
+        u = res.control(x, t)
+        assert np.all(np.abs(u) <= bounds)  # tanh rounds to exactly 1 far out
+        if t < 20:  # (near tf the weights -> w(tf) = 0 and nothing saturates)
+            assert np.max(np.abs(u[:, 1])) > 0.99 * bounds[1]  # saturation reached far out
+    with pytest.raises(InvalidParameterError, match="tensor"):
+        solve_finite_horizon(ContinuousLinearSystem(A, B), cost, QuadraticBasis(3),
+                             grid_mesh(-0.5, 0.5, 5, 3), 1.0,
+                             options=FiniteHorizonOptions(rhs="tensor"))
+
+
+def test_wide_bounds_recover_riccati():
+    # W(u) -> u^T R u as the bounds grow, so the constrained ODE tends to the Riccati DE
+    system = ContinuousLinearSystem(A_S104, B_S104)
+    basis = QuadraticBasis(2)
+    cost = TanhSaturatedCost(np.eye(2), np.eye(2), [1e4, 1e4])
+    res = solve_finite_horizon(system, cost, basis, grid_mesh(-1, 1, 5, 2), 10.0, options=TIGHT)
+    oracle = riccati_de(A_S104, B_S104, np.eye(2), np.eye(2), 10.0)
+    np.testing.assert_allclose(res.weights_at(0.0), basis.weights_from_P(oracle(0.0)), rtol=1e-5)
+
+
+def test_C5_hji_hamiltonian_saddle_point(rng):
+    system = RTAC()
+    cost = QuadraticCost(np.diag([1.0, 0.1, 0.1, 0.1]), np.array([[0.7]]))
+    x = rng.uniform(-2, 2, size=(50, 4))
+    p = rng.standard_normal((50, 4)) * 3
+    direct, via = hji_hamiltonian(system, cost, x, p, gamma=10.0)
+    np.testing.assert_allclose(direct, via, rtol=0, atol=1e-12 * max(1, np.abs(direct).max()))
+    # u* minimizes and d* maximizes H: perturbations move H the right way
+    g, k = system.g(x), system.k(x)
+    u = cost.greedy_control(g, p)
+    d = np.einsum("...nq,...n->...q", k, p) / 200.0
+
+    def H(uu, dd):
+        return (np.einsum("...n,...n->...", p, system.xdot(x, uu, dd)) + cost.state_cost(x)
+                + cost.input_cost(uu) - 100.0 * np.sum(dd * dd, axis=-1))
+
+    assert np.all(H(u + 0.1, d) >= direct) and np.all(H(u, d + 0.1) <= direct)
+
+
+def test_terminal_cost_not_representable():
+    system = ContinuousLinearSystem(A_S104, B_S104)
+    cost = QuadraticCost(np.eye(2), np.eye(2))
+    mesh = grid_mesh(-1, 1, 7, 2)
+
+    def phi(x):
+        return x[:, 0] ** 4
+
+    with pytest.warns(TerminalProjectionWarning, match="projection residual"):
+        res = solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, terminal_cost=phi)
+    assert res.projection_residual > 0.05
+    with pytest.raises(InvalidParameterError, match="not representable"):
+        solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, terminal_cost=phi,
+                             options=FiniteHorizonOptions(on_unrepresentable="raise"))
+    # representable phi: residual at rounding level and w(tf) exact
+    res = solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0,
+                               terminal_cost=lambda x: 3 * x[:, 0] ** 2 + x[:, 0] * x[:, 1])
+    assert res.projection_residual < 1e-12
+    np.testing.assert_allclose(res.terminal_weights, [3.0, 1.0, 0.0], atol=1e-12)
+    with pytest.raises(ShapeError):
+        solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0,
+                             terminal_cost=lambda x: x)
+
+
+def test_bad_input():
+    system = ContinuousLinearSystem(A_S104, B_S104)
+    cost = QuadraticCost(np.eye(2), np.eye(2))
+    with pytest.raises(InsufficientExcitationError, match="mesh"):
+        solve_finite_horizon(system, cost, QuadraticBasis(2), np.array([[1.0, 0.0], [2.0, 0.0],
+                                                                      [3.0, 0.0]]), 1.0)
+    with pytest.raises(ShapeError):
+        solve_finite_horizon(system, cost, QuadraticBasis(2), np.zeros((9, 3)), 1.0)
+    with pytest.raises(InvalidParameterError, match="disturbance"):
+        solve_finite_horizon(system, cost, QuadraticBasis(2), grid_mesh(-1, 1, 3, 2), 1.0,
+                             gamma=5.0)
+    with pytest.raises(ShapeError):
+        solve_finite_horizon(system, QuadraticCost(np.eye(3), np.eye(2)), QuadraticBasis(2),
+                             grid_mesh(-1, 1, 3, 2), 1.0)
+    with pytest.raises(InvalidParameterError):
+        grid_mesh([1, 1], [0, 2], 3)
+    with pytest.raises(InvalidParameterError):
+        FiniteHorizonOptions(rtol=-1.0)
+
+
+def test_random_mesh_deterministic():
+    a = random_mesh(-1, 1, 20, np.random.default_rng(3), 3)
+    b = random_mesh(-1, 1, 20, np.random.default_rng(3), 3)
+    np.testing.assert_array_equal(a, b)
+    assert a.shape == (20, 3) and np.all(np.abs(a) <= 1)
