@@ -1,0 +1,526 @@
+r"""Online near-optimal regulation without policy or value iterations (time-based policy update).
+
+Reference: T. Dierks & S. Jagannathan, "Online optimal control of affine nonlinear discrete-time
+systems with unknown internal dynamics by using time-based policy update," IEEE TNNLS 23(7):
+1118-1129, 2012 (seed-spec S0-06, section III notes 1 and 2).
+
+Problem: x_{k+1} = f(x_k) + g(x_k) u_k, cost J(x_k) = sum_{i>=k} r_i, r_k = Q(x_k) + u_k^T R u_k.
+Optimal control (20): u*_k = -1/2 R^{-1} g^T(x_k) dJ(x_{k+1})/dx_{k+1}. Only g is needed (f is
+never used by the learner; the plant is only sampled).
+
+Critic, J^ = W_c^T phi(x) (21)-(22). TD residual (23):
+    e_{c,k} = r_{k-1} + W_{c,k}^T (phi(x_k) - phi(x_{k-1})) = r_{k-1} + W_{c,k}^T dphi_{k-1}.
+Auxiliary vector over the j most recent transitions (24):
+    E_{c,k} = Y_{k-1} + W_{c,k}^T X_{k-1} in R^{1 x j},
+    Y_{k-1} = [r_{k-1}, ..., r_{k-j}],  X_{k-1} = [dphi_{k-1}, ..., dphi_{k-j}] in R^{L x j}.
+Update (26):  W_{c,k+1} = X_k (X_k^T X_k)^{-1} (alpha_c E_{c,k}^T - Y_k^T),
+which makes (27) E_{c,k+1}^T = Y_k^T + X_k^T W_{c,k+1} = alpha_c E_{c,k}^T hold exactly.
+
+Actor, u^ = W_A^T sigma(x) (28)-(29), updated causally at k+1 with x_k, x_{k+1} and W_{c,k+1}:
+    (30) e_{a,k} = W_{A,k}^T sigma(x_k) + 1/2 R^{-1} g^T(x_k) grad phi^T(x_{k+1}) W_{c,k+1},
+    (31) W_{A,k+1} = W_{A,k} - alpha_a sigma(x_k) e_{a,k}^T / (sigma^T(x_k) sigma(x_k) + 1).
+
+Implementation choices (seed-spec III):
+
+* j >= L is required (note 1). With j < L, X_k cannot span R^L and (26) discards every weight
+  component outside span(X_k); the coupled critic-actor diverged in trials, so j < L is refused
+  with :class:`InvalidParameterError`. With j = L (the default) X_k is square and (26) is
+  ``X_k^{-T}(alpha_c E - Y)``; it is solved by a pseudo-inverse (``solver="lstsq"``, SVD with a
+  relative cutoff ``rcond``) because X_k^T X_k is badly conditioned when the high-order terms of
+  phi are tiny, or by a plain LU solve (``solver="solve"``). With j > L, (26) is read as the
+  least-squares solution of X_k^T W = alpha_c E^T - Y^T and (27) holds only in that sense.
+* The critic starts updating once the buffer holds j transitions; the actor starts once the
+  critic has been updated (an actor update against W_c = 0 would drag the initial stabilizing
+  actor to zero).
+* Excitation is not specified in the source (note 2). ``excitation="reset"`` re-draws the state
+  uniformly in a box every ``reset_every`` steps (an addition, not in the source; with the box
+  [-1, 1]^2, 10 steps, j = L = 15, W_c(0) = 0, W_A(0) = u0 and 3000 steps it meets Tier B1/B2 on
+  example 1); ``"noise"`` adds zero-mean Gaussian probing noise to the applied input (alone it
+  diverged in trials); ``"both"`` does both; ``"none"`` neither. Transitions into a reset keep
+  the true successor x_{k+1} = f(x_k) + g(x_k) u_k as data; only the next state is replaced.
+
+The learner's g(x) is a pluggable callable (the known g by default, or an identifier's g_hat).
+All arrays carry leading batch axes, so B independent learners run in one vectorized update.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from adpkit._typing import ArrayLike, FloatArray
+from adpkit._validation import as_float_array, check_last_axis, check_option, check_positive
+from adpkit.bases.base import Basis
+from adpkit.costs.quadratic import QuadraticCost
+from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
+from adpkit.systems.base import DiscreteTimeSystem
+
+GFunction = Callable[[FloatArray], FloatArray]
+"""g(x): (..., n) -> (..., n, m), the input matrix the learner designs with."""
+
+Excitation = Literal["reset", "noise", "both", "none"]
+_EXCITATIONS = ("reset", "noise", "both", "none")
+_SOLVERS = ("lstsq", "solve")
+
+
+@dataclass(frozen=True)
+class OnlineRegulatorOptions:
+    """Tuning of :class:`OnlineRegulator` (defaults: seed-spec S0-06, example 1).
+
+    Attributes
+    ----------
+    alpha_c : critic rate of (26)-(27), 0 <= alpha_c < 1 (slide: 1e-6)
+    alpha_a : actor rate of (31) (slide: 0.1)
+    j : number of past transitions in (24); None means j = L (III note 1; UNKNOWN in the source)
+    solver : "lstsq" (SVD pseudo-inverse, recommended) or "solve" (LU; only for j = L)
+    rcond : relative singular-value cutoff of the pseudo-inverse (default 1e-7, not in the
+        source: on example 1, 1e-9 and below let the ill-conditioned X_k blow the high-order
+        weights up, 1e-6 and above leave them noisier; 1e-7 met B1/B2 for 28 of 30 seeds)
+    excitation : "reset", "noise", "both" or "none" (III note 2; UNKNOWN in the source)
+    reset_every : steps between state resets (default 10, not in the source)
+    reset_low, reset_high : box of the uniform resets (default [-1, 1] per axis, not in the source)
+    noise_std : standard deviation of the probing noise added to u
+    state_bound : a run stops with DivergenceError when max |x| exceeds it
+    weight_bound : ... or when max |W_c|, |W_A| exceeds it
+    """
+
+    alpha_c: float = 1e-6
+    alpha_a: float = 0.1
+    j: int | None = None
+    solver: Literal["lstsq", "solve"] = "lstsq"
+    rcond: float = 1e-7
+    excitation: Excitation = "reset"
+    reset_every: int = 10
+    reset_low: float = -1.0
+    reset_high: float = 1.0
+    noise_std: float = 0.1
+    state_bound: float = 1e6
+    weight_bound: float = 1e8
+
+    def __post_init__(self) -> None:
+        check_option("excitation", self.excitation, _EXCITATIONS)
+        check_option("solver", self.solver, _SOLVERS)
+        check_positive("alpha_a", self.alpha_a)
+        a = float(self.alpha_c)
+        if not np.isfinite(a) or not 0.0 <= a < 1.0:
+            raise InvalidParameterError(f"alpha_c must lie in [0, 1), got {self.alpha_c!r}")
+        check_positive("rcond", self.rcond)
+        check_positive("noise_std", self.noise_std, allow_zero=True)
+        check_positive("state_bound", self.state_bound)
+        check_positive("weight_bound", self.weight_bound)
+        if int(self.reset_every) < 1:
+            raise InvalidParameterError(f"reset_every must be >= 1, got {self.reset_every}")
+        if not self.reset_low < self.reset_high:
+            raise InvalidParameterError(
+                f"need reset_low < reset_high, got {self.reset_low} and {self.reset_high}"
+            )
+        if self.j is not None and int(self.j) < 1:
+            raise InvalidParameterError(f"j must be >= 1, got {self.j}")
+
+    @property
+    def resets(self) -> bool:
+        return self.excitation in ("reset", "both")
+
+    @property
+    def noisy(self) -> bool:
+        return self.excitation in ("noise", "both")
+
+
+@dataclass(frozen=True)
+class OnlineRegulatorState:
+    """The learner state at time k (leading batch axes ``...`` are independent learners).
+
+    Attributes
+    ----------
+    k : time index (shared by the batch)
+    x : (..., n) current state x_k
+    W_c : (..., L) critic weights W_{c,k}
+    W_A : (..., La, m) actor weights W_{A,k}
+    X : (..., L, j) X_{k-1} = [dphi_{k-1}, ..., dphi_{k-j}] (zero columns while filling)
+    Y : (..., j) Y_{k-1} = [r_{k-1}, ..., r_{k-j}]
+    E_c : (..., j) auxiliary error E_{c,k} = Y_{k-1} + W_{c,k}^T X_{k-1} (24)
+    n_filled : number of valid columns of X (<= j)
+    critic_updates : number of critic updates (26) done so far
+    """
+
+    k: int
+    x: FloatArray
+    W_c: FloatArray
+    W_A: FloatArray
+    X: FloatArray
+    Y: FloatArray
+    E_c: FloatArray
+    n_filled: int
+    critic_updates: int
+
+
+@dataclass(frozen=True)
+class StepInfo:
+    """What one :meth:`OnlineRegulator.update` saw: u_k applied, r_k, x_{k+1} (before a reset)."""
+
+    u: FloatArray
+    r: FloatArray
+    x_next: FloatArray
+    e_a: FloatArray | None
+
+
+@dataclass(frozen=True)
+class OnlineRegulatorResult:
+    """A run of :meth:`OnlineRegulator.run`.
+
+    Attributes
+    ----------
+    W_c, W_A : final weights, (..., L) and (..., La, m)
+    states : (T+1, ..., n) the state sequence actually visited (after resets), or None
+    inputs : (T, ..., m) applied inputs, or None
+    W_c_hist : (T+1, ..., L) critic weights, or None
+    W_A_hist : (T+1, ..., La, m) actor weights, or None
+    final_state : the learner state after the last step
+    """
+
+    W_c: FloatArray
+    W_A: FloatArray
+    states: FloatArray | None
+    inputs: FloatArray | None
+    W_c_hist: FloatArray | None
+    W_A_hist: FloatArray | None
+    final_state: OnlineRegulatorState
+
+
+class OnlineRegulator:
+    """Dierks-Jagannathan online regulator: critic (23)-(27) and actor (28)-(31).
+
+    Parameters
+    ----------
+    system : the DT plant (only sampled: x_{k+1} = system.step(x_k, u_k))
+    cost : quadratic running cost r = x^T Q x + u^T R u
+    critic_basis : phi, L features (S0-06: PolynomialBasis.even(2, 6), L = 15)
+    actor_basis : sigma, La features (S0-06: PolynomialBasis.odd(2, 5), La = 12)
+    g : the input matrix the learner uses, callable (..., n) -> (..., n, m); default system.g
+    options : :class:`OnlineRegulatorOptions`
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from adpkit import PolynomialBasis, QuadraticCost
+    >>> from adpkit.systems.jagannathan import online_example1
+    >>> reg = OnlineRegulator(online_example1(), QuadraticCost(np.eye(2), 1.0),
+    ...                       PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5))
+    >>> st = reg.init([0.5, -0.5], W_A0=np.r_[0.5, 1.4, np.zeros(10)][:, None])
+    >>> st = reg.update(st)[0]
+    >>> st.k
+    1
+    """
+
+    def __init__(
+        self,
+        system: DiscreteTimeSystem,
+        cost: QuadraticCost,
+        critic_basis: Basis,
+        actor_basis: Basis,
+        *,
+        g: GFunction | None = None,
+        options: OnlineRegulatorOptions | None = None,
+    ) -> None:
+        if not isinstance(system, DiscreteTimeSystem):
+            raise InvalidParameterError(
+                f"system must be a DiscreteTimeSystem, got {type(system).__name__}"
+            )
+        n, m = system.n_states, system.n_inputs
+        if cost.n_states != n or cost.n_inputs != m:
+            raise ShapeError(
+                f"cost must have Q ({n}, {n}) and R ({m}, {m}), got Q {cost.Q.shape} and "
+                f"R {cost.R.shape}"
+            )
+        for name, basis in (("critic_basis", critic_basis), ("actor_basis", actor_basis)):
+            if basis.n_inputs != n:
+                raise ShapeError(f"{name} must take {n} inputs, got {basis.n_inputs}")
+        self.system, self.cost = system, cost
+        self.phi, self.sigma = critic_basis, actor_basis
+        self.g = system.g if g is None else g
+        self.options = OnlineRegulatorOptions() if options is None else options
+        L = critic_basis.n_features
+        j = L if self.options.j is None else int(self.options.j)
+        if j < L:
+            raise InvalidParameterError(
+                f"j = {j} past values < L = {L} critic features: X_k (L x j) cannot span R^L, "
+                "so update (26) discards the weight components outside span(X_k) and the "
+                "critic-actor pair diverges (seed-spec III note 1); use j >= L (j = L recommended)"
+            )
+        if j > L and self.options.solver == "solve":
+            raise InvalidParameterError(
+                f"solver='solve' needs j == L (square X_k), got j = {j} > L = {L}; use 'lstsq'"
+            )
+        self.j, self.L = j, L
+        self.n, self.m, self.La = n, m, actor_basis.n_features
+
+    # ------------------------------------------------------------------ state
+    def init(
+        self,
+        x0: ArrayLike,
+        W_c0: ArrayLike | None = None,
+        W_A0: ArrayLike | None = None,
+    ) -> OnlineRegulatorState:
+        """Initial learner state at k = 0.
+
+        ``x0`` is (n,) for one learner or (B, n) for B learners; ``W_c0`` (L,) or (B, L)
+        (default 0); ``W_A0`` (La, m) or (B, La, m) (default 0; S0-06 starts at u0).
+        """
+        x = as_float_array("x0", x0)
+        check_last_axis("x0", x, self.n)
+        batch = x.shape[:-1]
+        W_c = self._weights("W_c0", W_c0, batch, (self.L,))
+        W_A = self._weights("W_A0", W_A0, batch, (self.La, self.m))
+        gx = np.asarray(self.g(x))
+        want = batch + (self.n, self.m)
+        if gx.shape != want:
+            raise ShapeError(f"g(x) must return shape {want} for x of shape {x.shape}, got "
+                             f"{gx.shape}")
+        if not np.all(np.isfinite(gx)):
+            raise ShapeError("g(x0) contains NaN or inf")
+        X = np.zeros(batch + (self.L, self.j))
+        Y = np.zeros(batch + (self.j,))
+        return OnlineRegulatorState(0, x.copy(), W_c, W_A, X, Y, Y.copy(), 0, 0)
+
+    def _weights(self, name: str, W: ArrayLike | None, batch: tuple[int, ...],
+                 shape: tuple[int, ...]) -> FloatArray:
+        if W is None:
+            return np.zeros(batch + shape)
+        W = as_float_array(name, W)
+        if W.shape == shape or W.shape == batch + shape:
+            return np.array(np.broadcast_to(W, batch + shape))
+        raise ShapeError(f"{name} must have shape {shape} or {batch + shape}, got {W.shape}")
+
+    def control(self, state: OnlineRegulatorState) -> FloatArray:
+        """The actor's output u^_k = W_{A,k}^T sigma(x_k) (29), shape (..., m)."""
+        return np.einsum("...l,...lm->...m", self.sigma(state.x), state.W_A)
+
+    # ----------------------------------------------------------------- update
+    def update(
+        self,
+        state: OnlineRegulatorState,
+        noise: ArrayLike | None = None,
+        reset: ArrayLike | None = None,
+    ) -> tuple[OnlineRegulatorState, StepInfo]:
+        """One time step k -> k+1, a pure function of its arguments.
+
+        Applies u_k = W_{A,k}^T sigma(x_k) (+ ``noise``, shape (..., m)), samples x_{k+1} from
+        the plant, shifts the buffers (24), updates the critic by (26) and the actor by
+        (30)-(31) at k+1. When ``reset`` (shape (..., n)) is given, the next state is replaced
+        by it after the transition has been recorded.
+
+        Raises
+        ------
+        DivergenceError
+            when x_{k+1} or a weight is not finite or exceeds the bounds of the options.
+        """
+        opt = self.options
+        x = state.x
+        sig = self.sigma(x)  # sigma(x_k), (..., La)
+        u = np.einsum("...l,...lm->...m", sig, state.W_A)
+        if noise is not None:
+            u = u + np.asarray(noise, dtype=float)
+        x_next = self.system.step(x, u)
+        r = self.cost.stage(x, u)  # r_k
+        self._check(state.k + 1, x_next, "state", opt.state_bound)
+        dphi = self.phi(x_next) - self.phi(x)  # dphi_k
+        # (24): Y_k, X_k with the newest transition in column 0
+        X = np.concatenate([dphi[..., :, None], state.X[..., :, :-1]], axis=-1)
+        Y = np.concatenate([r[..., None], state.Y[..., :-1]], axis=-1)
+        n_filled = min(state.n_filled + 1, self.j)
+        W_c, W_A, e_a = state.W_c, state.W_A, None
+        critic_updates = state.critic_updates
+        if n_filled == self.j:
+            W_c = critic_update(X, Y, state.E_c, opt.alpha_c, solver=opt.solver,
+                                rcond=opt.rcond)
+            critic_updates += 1
+            W_A, e_a = self.actor_update(W_A, x, x_next, W_c, sig=sig)
+            self._check(state.k + 1, W_c, "critic weights", opt.weight_bound)
+            self._check(state.k + 1, W_A, "actor weights", opt.weight_bound)
+        E_c = Y + np.einsum("...l,...lj->...j", W_c, X)  # E_{c,k+1} (25)
+        x_new = x_next if reset is None else np.broadcast_to(
+            np.asarray(reset, dtype=float), x_next.shape).copy()
+        new = OnlineRegulatorState(
+            state.k + 1, x_new, W_c, W_A, X, Y, E_c, n_filled, critic_updates
+        )
+        return new, StepInfo(u, r, x_next, e_a)
+
+    def actor_error(
+        self, W_A: FloatArray, x: FloatArray, x_next: FloatArray, W_c: FloatArray,
+        sig: FloatArray | None = None,
+    ) -> FloatArray:
+        """Actor error (30), (..., m).
+
+        e_{a,k} = W_A^T sigma(x_k) + 1/2 R^{-1} g^T(x_k) grad phi^T(x_{k+1}) W_c.
+        """
+        sig = self.sigma(x) if sig is None else sig
+        dV = np.einsum("...ln,...l->...n", self.phi.jacobian(x_next), W_c)
+        u_hat = np.einsum("...l,...lm->...m", sig, W_A)
+        return u_hat - self.cost.greedy_control(self.g(x), dV)
+
+    def actor_update(
+        self, W_A: FloatArray, x: FloatArray, x_next: FloatArray, W_c: FloatArray,
+        sig: FloatArray | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """(31): W_{A,k+1} = W_{A,k} - alpha_a sigma(x_k) e_{a,k}^T / (sigma^T sigma + 1).
+
+        Returns the new actor weights and the error e_{a,k} of (30) before the update.
+        """
+        sig = self.sigma(x) if sig is None else sig
+        e_a = self.actor_error(W_A, x, x_next, W_c, sig)
+        norm = np.sum(sig * sig, axis=-1)[..., None, None] + 1.0
+        return W_A - self.options.alpha_a * sig[..., :, None] * e_a[..., None, :] / norm, e_a
+
+    @staticmethod
+    def _check(k: int, arr: FloatArray, what: str, bound: float) -> None:
+        big = float(np.max(np.abs(arr))) if arr.size else 0.0
+        if not np.isfinite(big) or big > bound:
+            raise DivergenceError(
+                f"online regulator diverged at step {k}: max |{what}| = {big:.3g} exceeds "
+                f"{bound:g} (or is not finite); check that the initial actor is stabilizing, "
+                "j >= L and the excitation (seed-spec III notes 1-2), or lower alpha_a"
+            )
+
+    # -------------------------------------------------------------------- run
+    def draw_excitation(
+        self, n_steps: int, rng: np.random.Generator
+    ) -> tuple[FloatArray | None, FloatArray | None]:
+        """Probing noise (n_steps, m) and reset states (n_steps // reset_every, n) of ONE learner.
+
+        Noise is drawn first, then the resets, so a learner's excitation depends only on its
+        own generator (the batched run draws each learner's from its own ``rng``).
+        """
+        opt = self.options
+        noise = rng.normal(0.0, opt.noise_std, size=(n_steps, self.m)) if opt.noisy else None
+        resets = (
+            rng.uniform(opt.reset_low, opt.reset_high, size=(n_steps // opt.reset_every, self.n))
+            if opt.resets else None
+        )
+        return noise, resets
+
+    def run(
+        self,
+        x0: ArrayLike,
+        n_steps: int,
+        rng: np.random.Generator | Sequence[np.random.Generator],
+        *,
+        W_c0: ArrayLike | None = None,
+        W_A0: ArrayLike | None = None,
+        record: bool = True,
+    ) -> OnlineRegulatorResult:
+        """Run ``n_steps`` online steps from ``x0`` ((n,) or (B, n) for B learners).
+
+        ``rng`` is one generator, or one per learner (a sequence of B generators): learner b
+        then sees exactly the excitation a single run with ``rng[b]`` sees. With a single
+        generator and a batch, the learners' excitations are drawn from it one after another.
+        Resets happen after steps k with (k + 1) % reset_every == 0.
+        """
+        T = int(n_steps)
+        if T < 0:
+            raise InvalidParameterError(f"n_steps must be >= 0, got {n_steps}")
+        state = self.init(x0, W_c0, W_A0)
+        batch = state.x.shape[:-1]
+        noise, resets = self._batch_excitation(T, rng, batch)
+        Xs = np.empty((T + 1,) + state.x.shape) if record else None
+        Us = np.empty((T,) + batch + (self.m,)) if record else None
+        Wc = np.empty((T + 1,) + state.W_c.shape) if record else None
+        WA = np.empty((T + 1,) + state.W_A.shape) if record else None
+        if record:
+            Xs[0], Wc[0], WA[0] = state.x, state.W_c, state.W_A  # type: ignore[index]
+        every = self.options.reset_every
+        for k in range(T):
+            rs = resets[(k + 1) // every - 1] if resets is not None and (k + 1) % every == 0 \
+                else None
+            state, info = self.update(state, None if noise is None else noise[k], rs)
+            if record:
+                Xs[k + 1], Us[k] = state.x, info.u  # type: ignore[index]
+                Wc[k + 1], WA[k + 1] = state.W_c, state.W_A  # type: ignore[index]
+        return OnlineRegulatorResult(state.W_c, state.W_A, Xs, Us, Wc, WA, state)
+
+    def _batch_excitation(
+        self, T: int, rng: np.random.Generator | Sequence[np.random.Generator],
+        batch: tuple[int, ...],
+    ) -> tuple[FloatArray | None, FloatArray | None]:
+        """Excitation arrays with time first: noise (T, ..., m), resets (T // every, ..., n)."""
+        if isinstance(rng, np.random.Generator):
+            B = int(np.prod(batch)) if batch else 1
+            rngs: Sequence[np.random.Generator] = [rng] * B
+        else:
+            rngs = list(rng)
+            B = int(np.prod(batch)) if batch else 1
+            if len(rngs) != B:
+                raise ShapeError(f"rng must be one Generator or {B} of them, got {len(rngs)}")
+        draws = [self.draw_excitation(T, r) for r in rngs]
+        out: list[FloatArray | None] = []
+        for i in range(2):
+            if draws[0][i] is None:
+                out.append(None)
+                continue
+            a = np.stack([d[i] for d in draws], axis=1)  # (time, B, dim)
+            out.append(a.reshape(a.shape[:1] + batch + a.shape[2:]))
+        return out[0], out[1]
+
+    def with_options(self, **changes: object) -> OnlineRegulator:
+        """A copy of this learner with some options replaced."""
+        return OnlineRegulator(self.system, self.cost, self.phi, self.sigma, g=self.g,
+                               options=dataclasses.replace(self.options, **changes))
+
+
+def critic_update(
+    X: FloatArray,
+    Y: FloatArray,
+    E_c: FloatArray,
+    alpha_c: float,
+    *,
+    solver: Literal["lstsq", "solve"] = "lstsq",
+    rcond: float = 1e-7,
+) -> FloatArray:
+    """Critic update (26): W_{c,k+1} = X_k (X_k^T X_k)^{-1} (alpha_c E_{c,k}^T - Y_k^T).
+
+    Computed as the (pseudo-inverse) solution of X_k^T W = alpha_c E_{c,k}^T - Y_k^T, which is
+    the same for full-rank X_k with j <= L and the least-squares reading for j > L.
+
+    Parameters
+    ----------
+    X : (..., L, j) X_k;  Y : (..., j) Y_k;  E_c : (..., j) E_{c,k};  alpha_c : rate of (27)
+    solver : "lstsq" (SVD pseudo-inverse with relative cutoff ``rcond``) or "solve" (LU, j = L)
+
+    Returns
+    -------
+    (..., L) W_{c,k+1}; then E_{c,k+1} = Y_k + W_{c,k+1}^T X_k = alpha_c E_{c,k} (27).
+    """
+    XT = np.swapaxes(X, -1, -2)  # (..., j, L)
+    rhs = alpha_c * E_c - Y
+    if solver == "solve":
+        try:
+            return np.linalg.solve(XT, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError as exc:
+            raise DivergenceError(
+                "X_k^T is singular in update (26); use solver='lstsq' or more excitation"
+            ) from exc
+    return np.einsum("...lj,...j->...l", np.linalg.pinv(XT, rtol=rcond), rhs)
+
+
+def example1_learner(
+    options: OnlineRegulatorOptions | None = None, g: GFunction | None = None
+) -> OnlineRegulator:
+    """The S0-06 example 1 learner: online_example1(), Q = I, R = 1, 15-term even critic and
+    12-term odd actor polynomial bases."""
+    from adpkit.bases.polynomial import PolynomialBasis
+    from adpkit.systems.jagannathan import online_example1
+
+    return OnlineRegulator(online_example1(), QuadraticCost(np.eye(2), 1.0),
+                           PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5), g=g,
+                           options=options)
+
+
+def initial_actor_weights(gains: ArrayLike, n_features: int) -> FloatArray:
+    """W_A(0) (La, 1) whose linear part is ``gains`` (u0 = gains . x) and higher terms 0."""
+    k = as_float_array("gains", gains, ndim=1)
+    W = np.zeros((int(n_features), 1))
+    W[: k.size, 0] = k
+    return W

@@ -1,0 +1,217 @@
+"""Online regulator (S0-06): Tier B1/B2 on example 1, eqs. (27) and (30), batching, bad input."""
+
+import numpy as np
+import pytest
+
+from adpkit import PolynomialBasis, QuadraticBasis, QuadraticCost
+from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError, UnknownOptionError
+from adpkit.learners.online_regulator import (
+    OnlineRegulator,
+    OnlineRegulatorOptions,
+    critic_update,
+    example1_learner,
+    initial_actor_weights,
+)
+from adpkit.oracles import dare
+from adpkit.systems.jagannathan import online_example1
+
+SYS = online_example1()
+COST = QuadraticCost(np.eye(2), 1.0)
+SOL = dare(SYS.A, SYS.B, COST.Q, COST.R)
+# V* = x^T P x in the 15-term even basis: [P11, 2 P12, P22, 0, ...]; u* = -K x
+WC_STAR = np.r_[SOL.P[0, 0], 2 * SOL.P[0, 1], SOL.P[1, 1], np.zeros(12)]
+WA_STAR = -SOL.K[0]
+WA0 = initial_actor_weights([0.5, 1.4], 12)
+
+
+def _tier_b(seeds, n_steps=3000):
+    reg = example1_learner()
+    rngs = [np.random.default_rng(s) for s in seeds]
+    x0 = np.stack([r.uniform(-1, 1, 2) for r in rngs])
+    return reg.run(x0, n_steps, rngs, W_A0=WA0, record=False)
+
+
+def _check_b1_b2(res):
+    Wc, WA = res.W_c, res.W_A[..., 0]
+    # B1: critic within 0.01 of the DARE weights, other 12 |w| <= 0.02
+    np.testing.assert_allclose(Wc[:, :3], np.broadcast_to(WC_STAR[:3], Wc[:, :3].shape), atol=0.01)
+    assert np.max(np.abs(Wc[:, 3:])) <= 0.02
+    # B2: actor within 0.015 of the DARE gain, higher terms |w| <= 0.06
+    np.testing.assert_allclose(WA[:, :2], np.broadcast_to(WA_STAR, WA[:, :2].shape), atol=0.015)
+    assert np.max(np.abs(WA[:, 2:])) <= 0.06
+
+
+def test_dare_reference_matches_spec_A1_A2():
+    np.testing.assert_allclose(WC_STAR[:3], [1.5063, 2.0098, 3.7879], atol=5e-5)
+    np.testing.assert_allclose(WA_STAR, [0.632911, 1.256141], atol=1e-6)
+
+
+def test_tier_b1_b2_three_seeds():
+    _check_b1_b2(_tier_b([0, 1, 2]))
+
+
+@pytest.mark.slow
+def test_tier_b1_b2_more_seeds():
+    _check_b1_b2(_tier_b([3, 4, 5, 7, 9]))
+
+
+def test_eq27_auxiliary_error_contracts_by_alpha_c():
+    # well-conditioned case: quadratic critic (L = j = 3), pseudo-inverse solve
+    reg = OnlineRegulator(SYS, COST, QuadraticBasis(2), PolynomialBasis(2, (1,)),
+                          options=OnlineRegulatorOptions(alpha_c=0.3, excitation="none"))
+    st = reg.init([0.9, -0.7], W_A0=[[0.5], [1.4]])
+    rng = np.random.default_rng(0)
+    n_checked = 0
+    for _ in range(40):
+        old = st
+        st, _ = reg.update(st, reset=rng.uniform(-1, 1, 2))
+        if st.critic_updates > old.critic_updates:
+            scale = np.abs(st.Y).max() + np.abs(st.W_c).max() * np.abs(st.X).max()
+            np.testing.assert_allclose(st.E_c, 0.3 * old.E_c, rtol=0, atol=1e-12 * scale)
+            n_checked += 1
+    assert n_checked >= 35
+    # on example 1's own buffers (15 x 15 X_k, cond up to ~1e15): the LU solve of (26) makes
+    # (27) hold to rounding, relative to |Y| + |W||X| (a backward-stable solve)
+    reg = example1_learner()
+    st = reg.init([0.5, 0.5], W_A0=WA0)
+    for k in range(60):
+        old = st
+        st, _ = reg.update(st, reset=rng.uniform(-1, 1, 2) if k % 10 == 9 else None)
+        if st.critic_updates > old.critic_updates:
+            W = critic_update(st.X, st.Y, old.E_c, 0.5, solver="solve")
+            E_next = st.Y + W @ st.X
+            scale = np.abs(st.Y).max() + np.abs(W).max() * np.abs(st.X).max()
+            np.testing.assert_allclose(E_next, 0.5 * old.E_c, rtol=0, atol=1e-10 * scale)
+
+
+def test_critic_update_equals_normal_equations_formula():
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(4, 6, 6))
+    Y, E = rng.normal(size=(4, 6)), rng.normal(size=(4, 6))
+    W = critic_update(X, Y, E, 0.2)
+    for b in range(4):  # (26) written literally
+        ref = X[b] @ np.linalg.inv(X[b].T @ X[b]) @ (0.2 * E[b] - Y[b])
+        np.testing.assert_allclose(W[b], ref, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(critic_update(X, Y, E, 0.2, solver="solve"), W, rtol=1e-9)
+
+
+def test_eq30_actor_update_shrinks_actor_error_with_exact_critic():
+    reg = example1_learner()
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-1, 1, (50, 2))
+    W_A = np.broadcast_to(WA0, (50, 12, 1))
+    u = np.einsum("bl,blm->bm", reg.sigma(x), W_A)
+    x_next = SYS.step(x, u)
+    W_c = np.broadcast_to(WC_STAR, (50, 15))
+    W_new, e_old = reg.actor_update(W_A, x, x_next, W_c)
+    e_new = reg.actor_error(W_new, x, x_next, W_c)
+    s2 = np.sum(reg.sigma(x) ** 2, axis=-1)[:, None]
+    # e is affine in W_A: e_new = (1 - alpha_a s^T s / (s^T s + 1)) e_old, a strict contraction
+    np.testing.assert_allclose(e_new, (1 - 0.1 * s2 / (s2 + 1)) * e_old, rtol=1e-10, atol=1e-14)
+    assert np.all(np.abs(e_new) < np.abs(e_old))
+    # repeated causal updates with the exact critic drive the actor to the DARE gain (W* is a
+    # fixed point with e_a = 0 everywhere; the high-order directions converge slowly, hence
+    # 5e-3 after 3000 steps from an initial error of 0.144)
+    W = WA0.copy()
+    for _ in range(3000):
+        xs = rng.uniform(-1, 1, 2)
+        xn = SYS.step(xs, reg.sigma(xs) @ W)
+        W, _ = reg.actor_update(W, xs, xn, WC_STAR)
+    np.testing.assert_allclose(W[:2, 0], WA_STAR, atol=5e-3)
+    assert np.max(np.abs(W[2:])) < 0.02
+
+
+@pytest.mark.parametrize("case", ["example1_reset", "quadratic_both"])
+def test_batched_equals_single_learners(case):
+    if case == "example1_reset":
+        reg, W_A0 = example1_learner(), WA0
+    else:  # probing noise too, on a well-conditioned quadratic critic, j = 6 > L = 3
+        reg = OnlineRegulator(SYS, COST, QuadraticBasis(2), PolynomialBasis(2, (1,)),
+                              options=OnlineRegulatorOptions(excitation="both", noise_std=0.01,
+                                                             j=6))
+        W_A0 = np.array([[0.5], [1.4]])
+    seeds = [10, 11, 12]
+    x0 = np.array([[0.3, -0.2], [-0.5, 0.9], [1.0, 0.1]])
+    batch = reg.run(x0, 150, [np.random.default_rng(s) for s in seeds], W_A0=W_A0)
+    for b, s in enumerate(seeds):
+        one = reg.run(x0[b], 150, np.random.default_rng(s), W_A0=W_A0)
+        # example 1's X_k has cond up to ~1e15, so rounding differences between the stacked and
+        # the single pseudo-inverse reach ~1e-8 in transient high-order critic weights (they are
+        # cond * eps); the actor, states and final weights agree to 1e-10
+        np.testing.assert_allclose(batch.W_c_hist[:, b], one.W_c_hist, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(batch.W_c[b], one.W_c, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(batch.W_A_hist[:, b], one.W_A_hist, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(batch.states[:, b], one.states, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(batch.inputs[:, b], one.inputs, rtol=0, atol=1e-10)
+
+
+def _naive_run(x0, n_steps, rng, rcond=1e-7, alpha_c=1e-6, alpha_a=0.1, j=15):
+    """A plain per-step loop of (23)-(31) with np.linalg.lstsq, written independently."""
+    phi, sig = PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5)
+    A, Bm = SYS.A, SYS.B[:, 0]
+    resets = rng.uniform(-1, 1, size=(n_steps // 10, 2))
+    x, Wc, WA = np.array(x0, float), np.zeros(15), WA0[:, 0].copy()
+    Xb, Yb, Ec, filled = np.zeros((15, j)), np.zeros(j), np.zeros(j), 0
+    for k in range(n_steps):
+        s = sig(x)
+        u = s @ WA
+        xn = A @ x + Bm * u
+        r = x @ x + u * u
+        Xb = np.column_stack([phi(xn) - phi(x), Xb[:, :-1]])
+        Yb = np.r_[r, Yb[:-1]]
+        filled = min(filled + 1, j)
+        if filled == j:
+            Wc = np.linalg.lstsq(Xb.T, alpha_c * Ec - Yb, rcond=rcond)[0]
+            ea = s @ WA + 0.5 * Bm @ (phi.jacobian(xn).T @ Wc)
+            WA = WA - alpha_a * s * ea / (s @ s + 1)
+        Ec = Yb + Wc @ Xb
+        x = resets[(k + 1) // 10 - 1] if (k + 1) % 10 == 0 else xn
+    return Wc, WA
+
+
+def test_matches_naive_loop():
+    x0 = np.array([0.4, -0.8])
+    res = example1_learner().run(x0, 120, np.random.default_rng(5), W_A0=WA0, record=False)
+    Wc, WA = _naive_run(x0, 120, np.random.default_rng(5))
+    np.testing.assert_allclose(res.W_c, Wc, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(res.W_A[:, 0], WA, rtol=1e-6, atol=1e-8)
+
+
+def test_deterministic_and_pluggable_g():
+    reg = example1_learner()
+    a = reg.run([0.2, 0.3], 200, np.random.default_rng(0), W_A0=WA0)
+    b = reg.run([0.2, 0.3], 200, np.random.default_rng(0), W_A0=WA0)
+    np.testing.assert_array_equal(a.W_c_hist, b.W_c_hist)
+    # g passed explicitly as a callable (e.g. an identifier's g_hat) gives the same learner
+    c = example1_learner(g=lambda x: SYS.g(x)).run([0.2, 0.3], 200, np.random.default_rng(0),
+                                                   W_A0=WA0)
+    np.testing.assert_allclose(c.W_A_hist, a.W_A_hist, rtol=1e-12)
+    # a wrong g changes the actor's target: W_A no longer tends to the DARE gain
+    d = example1_learner(g=lambda x: 0.5 * SYS.g(x)).run([0.2, 0.3], 1000,
+                                                          np.random.default_rng(0), W_A0=WA0)
+    assert np.abs(d.W_A[:2, 0] - WA_STAR).max() > 0.05
+
+
+def test_bad_input():
+    with pytest.raises(InvalidParameterError, match="III note 1"):
+        example1_learner(OnlineRegulatorOptions(j=10))
+    with pytest.raises(UnknownOptionError, match="excitation"):
+        OnlineRegulatorOptions(excitation="wiggle")  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameterError, match="solver='solve'"):
+        example1_learner(OnlineRegulatorOptions(j=20, solver="solve"))
+    with pytest.raises(ShapeError, match="g\\(x\\) must return shape"):
+        example1_learner(g=lambda x: np.ones(x.shape[:-1] + (1, 2))).init([0.1, 0.2])
+    with pytest.raises(ShapeError, match="W_A0"):
+        example1_learner().init([0.1, 0.2], W_A0=np.zeros(12))
+    with pytest.raises(InvalidParameterError, match="alpha_c"):
+        OnlineRegulatorOptions(alpha_c=1.5)
+
+
+def test_exploding_run_stops_with_diagnostic():
+    reg = example1_learner(OnlineRegulatorOptions(excitation="none"))
+    with pytest.raises(DivergenceError, match="diverged at step"):
+        reg.run([1.0, 1.0], 500, np.random.default_rng(0), W_A0=initial_actor_weights([-3, -3], 12))
+    # probing noise alone with j = L = 15 diverges on example 1, as in the trials of III note 2
+    reg = example1_learner(OnlineRegulatorOptions(excitation="noise", noise_std=0.1))
+    with pytest.raises(DivergenceError, match="max \\|"):
+        reg.run([0.5, -0.5], 3000, np.random.default_rng(0), W_A0=WA0, record=False)
