@@ -178,9 +178,12 @@ def riccati_de(
     sol = solve_ivp(rhs, (tf, t0), S.ravel(), method=method, t_eval=t_eval, rtol=rtol,
                     atol=atol, dense_output=True, events=escaped)
     if sol.status != 0 or sol.y.shape[1] != len(t_eval):
+        t_stop, y_stop = float(sol.t[-1]), sol.y[:, -1]
+        if sol.status == 1 and sol.t_events[0].size:  # the escape event fired
+            t_stop, y_stop = float(sol.t_events[0][0]), sol.y_events[0][0]
         raise BackwardEscapeError(
-            f"the Riccati DE escaped in backward time at t = {sol.t[-1]:.6g} (horizon "
-            f"[{t0}, {tf}], max |P| = {np.max(np.abs(sol.y[:, -1])):.3g}): {sol.message}. "
+            f"the Riccati DE escaped in backward time at t = {t_stop:.6g} (horizon "
+            f"[{t0}, {tf}], max |P| = {np.max(np.abs(y_stop)):.3g}): {sol.message}. "
             "For the game this means gamma is below the attenuation level achievable over "
             "this horizon; raise gamma or shorten the horizon"
         )

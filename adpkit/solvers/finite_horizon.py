@@ -254,6 +254,23 @@ class FiniteHorizonResult:
             2.0 * self.problem.gamma**2
         )
 
+    def closed_loop_cost(
+        self, x0: ArrayLike, *, n_samples: int = 301, rtol: float = 1e-8, atol: float = 1e-10
+    ) -> tuple[FloatArray, Any]:
+        """Cost phi(x(tf)) + int Q + W dt of the NN feedback u(x, t) from x0 (n,) or (B, n).
+
+        Integrated with :func:`adpkit.simulate.simulate_ct` (no disturbance). Returns the cost
+        (scalar or (B,)) and the :class:`~adpkit.simulate.Trajectory`.
+        """
+        from adpkit.simulate import simulate_ct
+
+        prob = self.problem
+        traj = simulate_ct(prob.system, self.control, x0, self.t_final, prob.cost,
+                           t0=self.t0, n_samples=n_samples, rtol=rtol, atol=atol)
+        xf = traj.states[-1]
+        phi = prob.terminal(xf.reshape(-1, xf.shape[-1])).reshape(xf.shape[:-1])
+        return traj.accumulated_cost + phi, traj
+
     def hjb_residual(self, x: ArrayLike, t: float) -> FloatArray:
         """e_L(x, t) = wdot^T sigma + H(x, dV/dx, u*, d*) at states x (...), time t."""
         x = np.asarray(x, dtype=float)
@@ -272,6 +289,7 @@ class _Problem:
     basis: Basis
     mesh: FloatArray
     gamma: float | None
+    terminal: Callable[[FloatArray], FloatArray]  # phi at (p, n) states -> (p,)
     pinv: FloatArray = field(init=False)  # (L, p) (A^T A)^{-1} A^T
     Amat: FloatArray = field(init=False)  # (p, L)
     Bproj: FloatArray = field(init=False)  # (L, L) (A^T A)^{-1} A^T B
@@ -457,13 +475,18 @@ def solve_finite_horizon(
         )
 
     t_setup = time.perf_counter()
-    prob = _Problem(system, cost, basis, X, g_)
+    _terminal_values(terminal_cost, X[:1])  # validate phi once, before the set-up
+
+    def phi_of(Z: FloatArray) -> FloatArray:
+        return _terminal_values(terminal_cost, Z)
+
+    prob = _Problem(system, cost, basis, X, g_, phi_of)
     if kind == "tensor":
         prob.build_tensor()
     rhs = prob.rhs_tensor if kind == "tensor" else prob.rhs_points
 
     # boundary condition: least-squares projection of phi on sigma (S1-03)
-    phi = _terminal_values(terminal_cost, X)
+    phi = phi_of(X)
     w_tf = prob.pinv @ phi
     nphi = float(np.linalg.norm(phi))
     proj_res = float(np.linalg.norm(prob.Amat @ w_tf - phi) / nphi) if nphi > 0 else 0.0
@@ -495,6 +518,8 @@ def solve_finite_horizon(
     if sol.status != 0 or sol.y.shape[1] != len(t_eval) or not np.all(np.isfinite(sol.y)):
         t_stop = float(sol.t[-1]) if sol.t.size else tf
         w_stop = sol.y[:, -1] if sol.y.size else w_tf
+        if sol.status == 1 and sol.t_events[0].size:  # the escape event fired
+            t_stop, w_stop = float(sol.t_events[0][0]), sol.y_events[0][0]
         raise BackwardEscapeError(
             f"the weight ODE escaped in backward time at t = {t_stop:.6g} before reaching "
             f"t0 = {t0f:g} (horizon [{t0f:g}, {tf:g}], max |w| = "

@@ -1,0 +1,79 @@
+"""Constrained chained system, |u1| <= 1, |u2| <= 2: tanh-cost HJB ODE (S1-09b, eqs. 25-27).
+
+Dynamics and the 21-term basis as in :mod:`adpkit.experiments.cheng2007_chained` (S1-05), with
+the non-quadratic W(u) of eq. (22) and the saturated feedback u = -A tanh(R^{-1} g^T dV/dx / 2A)
+of eq. (23), so the inputs never leave their bounds. Figs. 18-20 (weights, states, controls).
+tf, x0, Q, R, phi and the mesh are UNKNOWN (see the unconstrained experiment for the defaults);
+the NN feedback is compared with the CasADi NLP optimum under the same W(u) and bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adpkit.experiments.base import Check, Experiment, Result, register
+from adpkit.experiments.cheng2007_chained import plot_chained, run_chained
+
+BOUNDS = (1.0, 2.0)  # S1-09b, DECODED
+
+
+@dataclass(frozen=True)
+class Config:
+    """As :class:`adpkit.experiments.cheng2007_chained.Config` (all UNKNOWN, not in the source),
+    plus the DECODED bounds |u1| <= 1, |u2| <= 2."""
+
+    t_final: float = 3.0
+    x0: tuple[float, float, float] = (0.5, 0.5, 0.5)
+    q: float = 1.0
+    r: float = 1.0
+    terminal_weight: float = 0.0
+    mesh_half_width: float = 0.6
+    mesh_per_axis: int = 9
+    escape_horizon: float = 30.0
+    n_initial_states: int = 10
+    x0_half_width: float = 0.5
+    nlp_intervals: int = 60
+    max_gap_pct: float = 10.0
+    u1_bound: float = BOUNDS[0]
+    u2_bound: float = BOUNDS[1]
+
+
+def run(config: Config, rng: np.random.Generator) -> Result:
+    bounds = (config.u1_bound, config.u2_bound)
+    result = run_chained(config, rng, bounds)
+    m = result.metrics
+    m["u1_bound_margin"] = float(bounds[0] - m["max_abs_u1"])
+    m["u2_bound_margin"] = float(bounds[1] - m["max_abs_u2"])
+    return result
+
+
+def plot(result: Result) -> dict:
+    return plot_chained(result, (18, 19, 20))
+
+
+def checks(config: Config) -> list[Check]:
+    out = [
+        Check("u1_bound_margin", 0.0, 0.0, "ge", source="S1-09 eq. (23): |u1| <= 1 (tier C4)"),
+        Check("u2_bound_margin", 0.0, 0.0, "ge", source="S1-09 eq. (23): |u2| <= 2 (tier C4)"),
+        Check("hjb_residual_relative", 0.0, 1.0, "le",
+              source="S1-09 residual on held-out states, relative to rms Q(x)"),
+    ]
+    try:
+        import casadi  # noqa: F401
+    except ImportError:
+        return out
+    return out + [
+        Check("nlp_gap_pct_min", -0.5, 0.0, "ge", source="NLP optimum (0.5% transcription slack)"),
+        Check("nlp_gap_pct_max", config.max_gap_pct, 0.0, "le",
+              source="measured: degree-2/4 basis, stated tolerance max_gap_pct"),
+    ]
+
+
+EXPERIMENT = register(Experiment(
+    name="cheng2007_constrained_chained",
+    description="S1-09b chained system with |u1| <= 1, |u2| <= 2: tanh-cost HJB ODE vs NLP",
+    config_type=Config, run=run, plot=plot, checks=checks,
+    quick={"n_initial_states": 10, "nlp_intervals": 40},
+))
