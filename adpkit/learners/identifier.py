@@ -1,0 +1,339 @@
+r"""Online NN identifier with a robust term, and the estimate g_hat of g(x) (S0-03, S0-04).
+
+Dierks, Thumati & Jagannathan, "Optimal control of unknown affine nonlinear discrete-time systems
+using offline-trained neural networks with proof of convergence", Neural Networks 22 (2009)
+851-860, eqs. (4)-(12).
+
+Model (4):        x_{k+1} = w_s^T sigma(v_s^T z_k) + eps_s,   z_k = [x_k; u_k]
+Identifier (5):   x_hat_{k+1} = w_hat_k^T sigma(z_k) + v_k
+Robust term (6):  v_k = lambda_k x_tilde_k / (x_tilde_k^T x_tilde_k + C_s),
+                  x_tilde_k = x_k - x_hat_k
+Tuning (8):       w_hat_{k+1} = w_hat_k + alpha_s sigma(z_k) x_tilde_{k+1}^T
+Tuning (9):       lambda_{k+1} = lambda_k
+                                 + beta_s x_tilde_{k+1}^T x_tilde_k / (x_tilde_k^T x_tilde_k + C_s)
+Lyapunov (10):    L_k = x_tilde_k^T x_tilde_k + tr(w_tilde_k^T w_tilde_k) / alpha_s
+                        + lambda_tilde_k^2 / beta_s
+g estimate (11):  g_hat(x_k) = w_hat^T sigma'(z_k) v_s^T dz/du = d x_hat_{k+1} / d u_k   (..., n, m)
+
+The "+" in (9) is reconstructed (gradient descent on ||x_tilde_{k+1}||^2). In the ideal case
+(eps_s = 0, ideal lambda* = 0, w_tilde = w_s - w_hat) the cross terms of the weight and lambda
+parts of (10) cancel and
+
+    L_{k+1} - L_k = -||x_tilde_k||^2 - (1 - alpha_s ||sigma_k||^2) ||x_tilde_{k+1}||^2
+                    + beta_s (x_tilde_{k+1}^T x_tilde_k)^2 / (x_tilde_k^T x_tilde_k + C_s)^2
+                 <= -||x_tilde_k||^2
+                    - (1 - alpha_s ||sigma_k||^2 - beta_s / (4 C_s)) ||x_tilde_{k+1}||^2,
+
+so L_k is non-increasing whenever alpha_s ||sigma(z_k)||^2 + beta_s / (4 C_s) <= 1 (for tanh
+features with a bias unit, ||sigma||^2 <= n_hidden + 1: 10 hidden units with alpha_s = 0.09).
+
+Values: alpha_s = 0.09, beta_s = 0.0027 (example 1, decoded with rule R1). UNKNOWN in the spec and
+exposed as parameters with defaults that are not in the source: C_s = 1, sigma = tanh, 10 hidden
+units plus a bias unit, v_s (and hidden biases) uniform in [-1, 1].
+
+The hidden layer is any :class:`~adpkit.bases.Basis` on n + m inputs (normally
+:class:`~adpkit.bases.SigmoidLayerBasis`), so sigma(z) and d sigma / d z come from the basis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+
+from adpkit._typing import ArrayLike, FloatArray
+from adpkit._validation import as_float_array, check_last_axis, check_positive
+from adpkit.bases.base import Basis
+from adpkit.bases.neural import SigmoidLayerBasis
+from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
+
+
+@dataclass(frozen=True)
+class IdentifierState:
+    """State of the identifier at time k (immutable; :meth:`NNIdentifier.update` returns a new one).
+
+    Attributes
+    ----------
+    W : (L, n) output weights w_hat_k
+    lam : robust-term gain lambda_k
+    x_tilde : (n,) identification error x_tilde_k = x_k - x_hat_k
+    x_expected : (n,) the last measured next state; an update whose x_k differs from it starts a
+        new episode (x_hat_k := x_k, so x_tilde_k = 0)
+    k : number of updates performed
+    """
+
+    W: FloatArray
+    lam: float
+    x_tilde: FloatArray
+    x_expected: FloatArray | None
+    k: int
+
+
+@dataclass(frozen=True)
+class IdentifierFit:
+    """Outcome of :meth:`NNIdentifier.fit` over a recorded run.
+
+    Attributes
+    ----------
+    state : final :class:`IdentifierState`
+    x_tilde : (E*T, n) x_tilde_{k+1} after each update (E epochs over T samples)
+    error_norm : (E*T,) ||x_tilde_{k+1}||
+    lam : (E*T + 1,) lambda_k
+    lyapunov : (E*T + 1,) L_k of eq. (10) with the given ideal weights (lambda* = 0), or None
+    """
+
+    state: IdentifierState
+    x_tilde: FloatArray
+    error_norm: FloatArray
+    lam: FloatArray
+    lyapunov: FloatArray | None
+
+
+@dataclass(frozen=True)
+class IdentifiedModel:
+    """x_hat_{k+1} = w_hat^T sigma([x; u]) and g_hat as a model for :func:`adpkit.solvers.hdp.hdp`.
+
+    The robust term is left out (eq. 12: once it has decayed, x_{k+1} ~ w_hat^T sigma(z_k)).
+    """
+
+    identifier: NNIdentifier
+    W: FloatArray
+
+    @property
+    def n_states(self) -> int:
+        return self.identifier.n_states
+
+    @property
+    def n_inputs(self) -> int:
+        return self.identifier.n_inputs
+
+    def x_next(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
+        """Predicted next state, batched: (..., n), (..., m) -> (..., n)."""
+        return self.identifier.predict(self.W, x, u)
+
+    def g_hat(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
+        """Estimate of g(x) (eq. 11), shape (..., n, m)."""
+        return self.identifier.g_hat(self.W, x, u)
+
+
+class NNIdentifier:
+    """The identifier (5)-(9) for x_{k+1} = f(x_k) + g(x_k) u_k.
+
+    Parameters
+    ----------
+    basis : hidden layer sigma(z) on z = [x; u], ``n_inputs == n_states + n_inputs``
+    n_states, n_inputs : n and m
+    alpha_s : weight tuning rate of (8) (0.09, S0-03 example 1)
+    beta_s : lambda tuning rate of (9) (0.0027, S0-03 example 1)
+    C_s : robust-term constant C_s > 0 (UNKNOWN; default 1, not in the source)
+    lambda0 : initial lambda_0 (UNKNOWN; default 0, not in the source)
+    divergence_bound : ||x_tilde|| beyond this (or non-finite weights) raises DivergenceError
+    """
+
+    def __init__(
+        self,
+        basis: Basis,
+        n_states: int,
+        n_inputs: int,
+        *,
+        alpha_s: float = 0.09,
+        beta_s: float = 0.0027,
+        C_s: float = 1.0,
+        lambda0: float = 0.0,
+        divergence_bound: float = 1e6,
+    ) -> None:
+        if not isinstance(basis, Basis):
+            raise InvalidParameterError(f"basis must be a Basis, got {type(basis).__name__}")
+        n, m = int(n_states), int(n_inputs)
+        if n < 1 or m < 1:
+            raise InvalidParameterError(f"need n_states >= 1 and n_inputs >= 1, got {n}, {m}")
+        if basis.n_inputs != n + m:
+            raise ShapeError(
+                f"the identifier basis takes z = [x; u] with n + m = {n + m} inputs, "
+                f"but basis.n_inputs = {basis.n_inputs}"
+            )
+        self.basis, self.n_states, self.n_inputs = basis, n, m
+        self.alpha_s = check_positive("alpha_s", alpha_s)
+        self.beta_s = check_positive("beta_s", beta_s, allow_zero=True)
+        self.C_s = check_positive("C_s", C_s)
+        self.lambda0 = float(as_float_array("lambda0", lambda0, ndim=0))
+        self.divergence_bound = check_positive("divergence_bound", divergence_bound)
+
+    @classmethod
+    def random(
+        cls,
+        n_states: int,
+        n_inputs: int,
+        rng: np.random.Generator,
+        *,
+        n_hidden: int = 10,
+        scale: float = 1.0,
+        activation: Literal["tanh", "sigmoid"] = "tanh",
+        bias_unit: bool = True,
+        alpha_s: float = 0.09,
+        beta_s: float = 0.0027,
+        C_s: float = 1.0,
+        lambda0: float = 0.0,
+        divergence_bound: float = 1e6,
+    ) -> NNIdentifier:
+        """Identifier with fixed random input weights v_s ~ U[-scale, scale] (S0-03 defaults)."""
+        basis = SigmoidLayerBasis.random(
+            int(n_states) + int(n_inputs), int(n_hidden), rng, scale=scale,
+            activation=activation, bias_unit=bias_unit,
+        )
+        return cls(basis, n_states, n_inputs, alpha_s=alpha_s, beta_s=beta_s, C_s=C_s,
+                   lambda0=lambda0, divergence_bound=divergence_bound)
+
+    # ----------------------------------------------------------------- model evaluation
+    def _z(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        check_last_axis("x", x, self.n_states)
+        check_last_axis("u", u, self.n_inputs)
+        shape = np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
+        return np.concatenate(
+            [np.broadcast_to(x, shape + x.shape[-1:]), np.broadcast_to(u, shape + u.shape[-1:])],
+            axis=-1,
+        )
+
+    def _W(self, W: ArrayLike | IdentifierState) -> FloatArray:
+        W = W.W if isinstance(W, IdentifierState) else np.asarray(W, dtype=float)
+        if W.shape != (self.basis.n_features, self.n_states):
+            raise ShapeError(
+                f"W must have shape ({self.basis.n_features}, {self.n_states}), got {W.shape}"
+            )
+        return W
+
+    def predict(self, W: ArrayLike | IdentifierState, x: ArrayLike, u: ArrayLike) -> FloatArray:
+        """w_hat^T sigma([x; u]) (eq. 5 without the robust term), shape (..., n)."""
+        return self.basis(self._z(x, u)) @ self._W(W)
+
+    def g_hat(self, W: ArrayLike | IdentifierState, x: ArrayLike, u: ArrayLike) -> FloatArray:
+        """g_hat = w_hat^T sigma'(z) v_s^T dz/du = d x_hat_{k+1}/du (eq. 11), shape (..., n, m)."""
+        J = self.basis.jacobian(self._z(x, u))[..., self.n_states:]  # (..., L, m)
+        return np.einsum("li,...lj->...ij", self._W(W), J)
+
+    def model(self, W: ArrayLike | IdentifierState) -> IdentifiedModel:
+        """The trained identifier as a model for HDP (x_next and g_hat)."""
+        return IdentifiedModel(self, self._W(W).copy())
+
+    # ----------------------------------------------------------------- learning laws
+    def init(self, W0: ArrayLike | None = None, lambda0: float | None = None) -> IdentifierState:
+        """Initial state: w_hat_0 = W0 (default 0), lambda_0, x_tilde_0 = 0."""
+        L, n = self.basis.n_features, self.n_states
+        W = np.zeros((L, n)) if W0 is None else as_float_array("W0", W0).copy()
+        self._W(W)
+        lam = self.lambda0 if lambda0 is None else float(lambda0)
+        return IdentifierState(W, lam, np.zeros(n), None, 0)
+
+    def update(
+        self, state: IdentifierState, x_k: ArrayLike, u_k: ArrayLike, x_next: ArrayLike
+    ) -> IdentifierState:
+        """One step of (5), (6), (8), (9) with the measured x_{k+1}; returns the new state.
+
+        Pure: ``state`` is not modified. x_k, x_next: (n,), u_k: (m,).
+        """
+        x_k = as_float_array("x_k", x_k, ndim=1)
+        u_k = as_float_array("u_k", u_k, ndim=1)
+        x_next = as_float_array("x_next", x_next, ndim=1)
+        check_last_axis("x_k", x_k, self.n_states)
+        check_last_axis("u_k", u_k, self.n_inputs)
+        check_last_axis("x_next", x_next, self.n_states)
+        same = state.x_expected is not None and np.array_equal(x_k, state.x_expected)
+        xt = state.x_tilde if same else np.zeros(self.n_states)
+        s = self.basis(np.concatenate([x_k, u_k]))
+        W, lam, xt_next = self._step(state.W, state.lam, xt, s, x_next, state.k)
+        return IdentifierState(W, lam, xt_next, x_next.copy(), state.k + 1)
+
+    def _step(
+        self, W: FloatArray, lam: float, xt: FloatArray, s: FloatArray, x_next: FloatArray, k: int
+    ) -> tuple[FloatArray, float, FloatArray]:
+        D = float(xt @ xt) + self.C_s
+        x_hat_next = s @ W + lam * xt / D  # eqs. (5), (6)
+        xt_next = x_next - x_hat_next
+        W = W + self.alpha_s * np.outer(s, xt_next)  # eq. (8)
+        lam = lam + self.beta_s * float(xt_next @ xt) / D  # eq. (9)
+        err = float(np.sqrt(xt_next @ xt_next))
+        if not np.isfinite(err) or err > self.divergence_bound or not np.isfinite(lam):
+            raise DivergenceError(
+                f"identifier diverged at step {k + 1}: ||x_tilde|| = {err:.3g} exceeds "
+                f"{self.divergence_bound:g} (or is not finite); lower alpha_s (now "
+                f"{self.alpha_s:g}; needs alpha_s ||sigma||^2 < 2) or scale the data"
+            )
+        return W, lam, xt_next
+
+    def lyapunov(self, state: IdentifierState, W_ideal: ArrayLike, lam_ideal: float = 0.0) -> float:
+        """L_k of eq. (10) for ideal weights ``W_ideal`` (L, n) and ideal lambda (default 0)."""
+        Wt = self._W(W_ideal) - state.W
+        return float(
+            state.x_tilde @ state.x_tilde + np.sum(Wt * Wt) / self.alpha_s
+            + ((state.lam - lam_ideal) ** 2 / self.beta_s if self.beta_s > 0 else 0.0)
+        )
+
+    def fit(
+        self,
+        X: ArrayLike,
+        U: ArrayLike,
+        X_next: ArrayLike,
+        state: IdentifierState | None = None,
+        *,
+        n_epochs: int = 1,
+        W_ideal: ArrayLike | None = None,
+    ) -> IdentifierFit:
+        """Run the tuning laws over a recorded batch (T samples), ``n_epochs`` passes.
+
+        Same equations as :meth:`update`, sample by sample in order; a sample whose x_k is not
+        the previous sample's x_{k+1} starts a new episode (x_tilde_k = 0). With ``W_ideal``, the
+        Lyapunov quantity (10) is recorded (ideal lambda = 0).
+        """
+        X = as_float_array("X", X, ndim=2)
+        U = as_float_array("U", U, ndim=2)
+        Xn = as_float_array("X_next", X_next, ndim=2)
+        T = X.shape[0]
+        if X.shape[1] != self.n_states or Xn.shape != X.shape or U.shape != (T, self.n_inputs):
+            raise ShapeError(
+                f"need X and X_next of shape (T, {self.n_states}) and U of shape "
+                f"(T, {self.n_inputs}); got {X.shape}, {Xn.shape}, {U.shape}"
+            )
+        if int(n_epochs) < 1:
+            raise InvalidParameterError(f"n_epochs must be >= 1, got {n_epochs}")
+        st = self.init() if state is None else state
+        S = self.basis(np.concatenate([X, U], axis=1))  # sigma(z_k) for all k, batched
+        cont = np.zeros(T, dtype=bool)
+        cont[1:] = np.all(X[1:] == Xn[:-1], axis=1)
+        W, lam, xt, k = st.W.copy(), st.lam, st.x_tilde.copy(), st.k
+        first_cont = st.x_expected is not None and np.array_equal(X[0], st.x_expected)
+        E = int(n_epochs)
+        xts = np.empty((E * T, self.n_states))
+        lams = np.empty(E * T + 1)
+        lams[0] = lam
+        Wid = None if W_ideal is None else self._W(W_ideal)
+        lyap = None if Wid is None else np.empty(E * T + 1)
+        if lyap is not None:
+            lyap[0] = self.lyapunov(IdentifierState(W, lam, xt if first_cont else 0 * xt,
+                                                    None, k), Wid)
+        for e in range(E):
+            for t in range(T):
+                if not (cont[t] or (t == 0 and (first_cont if e == 0 else
+                                                 np.array_equal(X[0], Xn[-1])))):
+                    xt = np.zeros(self.n_states)
+                W, lam, xt = self._step(W, lam, xt, S[t], Xn[t], k)
+                k += 1
+                i = e * T + t
+                xts[i], lams[i + 1] = xt, lam
+                if lyap is not None:
+                    lyap[i + 1] = self.lyapunov(IdentifierState(W, lam, xt, None, k), Wid)
+        final = IdentifierState(W, lam, xt, Xn[-1].copy(), k)
+        return IdentifierFit(final, xts, np.linalg.norm(xts, axis=1), lams, lyap)
+
+    def reset_error(self, state: IdentifierState) -> IdentifierState:
+        """The same weights with x_tilde = 0 (a new episode)."""
+        return replace(state, x_tilde=np.zeros(self.n_states), x_expected=None)
+
+    def __repr__(self) -> str:
+        return (
+            f"NNIdentifier(n_states={self.n_states}, n_inputs={self.n_inputs}, "
+            f"basis={self.basis!r}, "
+            f"alpha_s={self.alpha_s:g}, beta_s={self.beta_s:g}, C_s={self.C_s:g})"
+        )

@@ -1,0 +1,135 @@
+"""NN identifier (S0-03, S0-04): Lyapunov quantity (10) non-increasing in the ideal case,
+batch fit equals streamed updates, g_hat equals d x_hat / du and matches the true g after
+training, the error decreases on offline example 1, and the error paths."""
+
+import numpy as np
+import pytest
+
+from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
+from adpkit.learners.identifier import NNIdentifier
+from adpkit.systems.base import numerical_jacobian
+from adpkit.systems.jagannathan import DierksOfflineNonlinear, offline_example1
+
+
+def episodes(system, rng, n_episodes, length, x_range=0.5, u_range=1.0, gain=(0.5, 1.4)):
+    """Short episodes from x0 ~ U[-x_range, x_range]^n with u = gain x + U[-u_range, u_range]."""
+    X, U, Xn = [], [], []
+    for _ in range(n_episodes):
+        x = rng.uniform(-x_range, x_range, system.n_states)
+        for _ in range(length):
+            u = np.array([np.dot(gain, x)]) + rng.uniform(-u_range, u_range, 1)
+            xn = system.step(x, u)
+            X.append(x), U.append(u), Xn.append(xn)
+            x = xn
+    return np.array(X), np.array(U), np.array(Xn)
+
+
+def test_lyapunov_nonincreasing_in_ideal_case(rng):
+    """Data from a teacher network with the same hidden layer (eps_s = 0): by the derivation in
+    the module docstring, L_{k+1} <= L_k when alpha_s ||sigma||^2 + beta_s / (4 C_s) <= 1."""
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=10, lambda0=0.5)
+    W_star = rng.uniform(-0.5, 0.5, (11, 2))
+    X, U = rng.uniform(-1, 1, (400, 2)), rng.uniform(-1, 1, (400, 1))
+    # one long stream: x_{k+1} = W*^T sigma(z_k), continuing from the produced state
+    Xs, Xn = [X[0]], []
+    for k in range(400):
+        Xn.append(ident.predict(W_star, Xs[-1], U[k]))
+        Xs.append(Xn[-1])
+    Xs, Xn = np.array(Xs[:-1]), np.array(Xn)
+    S = ident.basis(np.concatenate([Xs, U], axis=1))
+    assert 0.09 * np.max(np.sum(S * S, axis=1)) + 0.0027 / 4 <= 1.0  # the condition holds
+    fit = ident.fit(Xs, U, Xn, W_ideal=W_star)
+    dL = np.diff(fit.lyapunov)
+    assert np.all(dL <= 1e-12), dL.max()
+    assert fit.lyapunov[-1] < 0.95 * fit.lyapunov[0]  # the weight term decays slowly
+    assert fit.error_norm[-50:].mean() < 0.3 * fit.error_norm[:50].mean()
+
+
+def test_fit_equals_streamed_updates(rng):
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=6, lambda0=0.2)
+    X, U, Xn = episodes(offline_example1(), rng, 6, 5)
+    fit = ident.fit(X, U, Xn, n_epochs=2)
+    st = ident.init()
+    errs = []
+    for _ in range(2):
+        for k in range(len(X)):
+            st = ident.update(st, X[k], U[k], Xn[k])
+            errs.append(st.x_tilde)
+    np.testing.assert_allclose(fit.state.W, st.W, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(fit.x_tilde, np.array(errs), rtol=1e-13, atol=1e-15)
+    assert fit.state.lam == pytest.approx(st.lam, rel=1e-13)
+    assert st.k == 2 * len(X)
+
+
+def test_robust_term_only_within_an_episode(rng):
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=4, lambda0=1.0)
+    st = ident.init(W0=rng.uniform(-1, 1, (5, 2)))
+    x0, u = np.array([0.1, 0.2]), np.array([0.3])
+    st1 = ident.update(st, x0, u, np.array([0.5, -0.5]))
+    # continuing the episode: x_hat = W^T sigma + lambda x_tilde / (x_tilde^T x_tilde + C_s)
+    xt = st1.x_tilde
+    pred = ident.predict(st1, [0.5, -0.5], u) + st1.lam * xt / (xt @ xt + 1.0)
+    st2 = ident.update(st1, [0.5, -0.5], u, [0.0, 0.0])
+    np.testing.assert_allclose(st2.x_tilde, -pred, atol=1e-14)
+    # a jump to another state starts a new episode: no robust term
+    st3 = ident.update(st1, [0.4, 0.4], u, [0.0, 0.0])
+    np.testing.assert_allclose(st3.x_tilde, -ident.predict(st1, [0.4, 0.4], u), atol=1e-14)
+
+
+def test_g_hat_is_input_jacobian(rng):
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=8)
+    W = rng.uniform(-1, 1, (9, 2))
+    x, u = rng.uniform(-1, 1, (7, 2)), rng.uniform(-1, 1, (7, 1))
+    ref = numerical_jacobian(lambda uu: ident.predict(W, x, uu), u)
+    np.testing.assert_allclose(ident.g_hat(W, x, u), ref, atol=1e-9)
+    assert ident.g_hat(W, x[0], u[0]).shape == (2, 1)
+
+
+@pytest.mark.parametrize("system", [offline_example1(), DierksOfflineNonlinear()],
+                         ids=["offline_example1", "example2"])
+def test_trained_identifier_error_decreases_and_g_hat_matches(system):
+    """Law (8)-(9) with alpha_s = 0.09, beta_s = 0.0027 on 400 episodes of 5 steps, 30 epochs.
+
+    Tolerances: g_hat within 0.1 of the true g on [-0.5, 0.5]^2 (u = 0) and one-step prediction
+    error within 0.15 for |u| <= 1; the slow directions of the LMS law (8) are not converged
+    after 30 epochs, so this is the accuracy the offline HDP of the experiments works with.
+    Measured (seed 7): g_hat 0.019 / 0.011, prediction 0.029 / 0.12 (example 1 / example 2).
+    """
+    rng = np.random.default_rng(7)
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=30, scale=0.3)
+    # offline example 1 is open-loop unstable: explore around the stabilizing u0 = [0.5, 1.4] x
+    gain = (0.0, 0.0) if isinstance(system, DierksOfflineNonlinear) else (0.5, 1.4)
+    X, U, Xn = episodes(system, rng, 400, 5, gain=gain)
+    fit = ident.fit(X, U, Xn, n_epochs=30)
+    T = len(X)
+    assert fit.error_norm[-T:].mean() < 0.2 * fit.error_norm[:100].mean()
+    g = np.linspace(-0.5, 0.5, 11)
+    Xm = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    g_hat = ident.g_hat(fit.state, Xm, np.zeros((len(Xm), 1)))
+    assert np.max(np.abs(g_hat - system.g(Xm))) < 0.1
+    model = ident.model(fit.state)
+    Um = np.random.default_rng(0).uniform(-1, 1, (len(Xm), 1))
+    assert np.max(np.abs(model.x_next(Xm, Um) - system.step(Xm, Um))) < 0.15
+
+
+def test_diverging_identifier_raises(rng):
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=20, alpha_s=5.0, scale=1.0)
+    X, U, Xn = episodes(offline_example1(), rng, 20, 5)
+    with pytest.raises(DivergenceError, match="identifier diverged at step"):
+        ident.fit(X, U, Xn, n_epochs=5)
+
+
+def test_bad_input(rng):
+    from adpkit.bases import SigmoidLayerBasis
+
+    with pytest.raises(ShapeError, match="n \\+ m = 3 inputs"):
+        NNIdentifier(SigmoidLayerBasis.random(2, 4, rng), 2, 1)
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=4)
+    with pytest.raises(ShapeError, match=r"W must have shape \(5, 2\)"):
+        ident.predict(np.zeros((4, 2)), [0, 0], [0])
+    with pytest.raises(ShapeError, match="X_next of shape"):
+        ident.fit(np.zeros((5, 2)), np.zeros((5, 1)), np.zeros((4, 2)))
+    with pytest.raises(ShapeError, match=r"u_k must have shape"):
+        ident.update(ident.init(), [0, 0], [0, 0], [0, 0])
+    with pytest.raises(InvalidParameterError, match="C_s"):
+        NNIdentifier.random(2, 1, rng, C_s=0.0)
