@@ -147,6 +147,10 @@ class LQROptions:
         DivergenceError (e.g. VI on a non-stabilizable pair).
     rls_init : float
         Actor-critic only: initial RLS covariance sigma0 I at the start of each policy period.
+    max_period_chunks : int
+        Actor-critic only: a policy period is extended by further chunks of
+        ``samples_per_iter`` samples until its TD regressor has full rank, at most this many
+        chunks; then InsufficientExcitationError.
     """
 
     max_iter: int = 500
@@ -157,6 +161,7 @@ class LQROptions:
     divergence_bound: float = 1e6
     value_bound: float = 1e12
     rls_init: float = 1e12
+    max_period_chunks: int = 10
 
     def __post_init__(self) -> None:
         if int(self.max_iter) < 1:
@@ -174,6 +179,10 @@ class LQROptions:
         check_positive("divergence_bound", self.divergence_bound)
         check_positive("value_bound", self.value_bound)
         check_positive("rls_init", self.rls_init)
+        if int(self.max_period_chunks) < 1:
+            raise InvalidParameterError(
+                f"max_period_chunks must be >= 1, got {self.max_period_chunks}"
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -366,14 +375,19 @@ def _lstsq(Phi: FloatArray, y: FloatArray, what: str, rank_rtol: float) -> Float
         raise InsufficientExcitationError(
             f"{what}: {N} samples for {L} unknowns; need at least {L} exciting samples"
         )
-    U, s, Vt = np.linalg.svd(Phi, full_matrices=False)
+    # equilibrate the columns first: features of very different scale (large gains, large
+    # states) must not pass for a rank deficiency; w = D^{-1} w'
+    D = np.linalg.norm(Phi, axis=0)
+    D = np.where(D > 0, D, 1.0)
+    U, s, Vt = np.linalg.svd(Phi / D, full_matrices=False)
     rank = int(np.sum(s > rank_rtol * s[0])) if s.size and s[0] > 0 else 0
     if rank < L:
         raise InsufficientExcitationError(
             f"{what}: the regressor has rank {rank} but there are {L} unknowns ({N} samples); "
             "the data are not persistently exciting (add state resets or probing noise)"
         )
-    return Vt.T @ ((U.T @ y) / s[:, None] if y.ndim == 2 else (U.T @ y) / s)
+    w = Vt.T @ ((U.T @ y) / s[:, None] if y.ndim == 2 else (U.T @ y) / s)
+    return w / D[:, None] if w.ndim == 2 else w / D
 
 
 def _check_data(data: Transitions, cost: QuadraticCost) -> None:
@@ -747,7 +761,8 @@ def actor_critic(
     [-1, 1]^n, as the S0-06 reconstruction does; the reset is not in the source). For each
     sample the critic p takes one recursive-least-squares step on the TD residual
     e_k = r_k + p^T xbar(x_{k+1}) - p^T xbar(x_k) (covariance reset to ``rls_init`` I, p warm
-    started, at the start of each policy period of ``samples_per_iter`` steps). At the end of
+    started, at the start of each policy period of ``samples_per_iter`` steps, extended by
+    further such chunks while the period's TD regressor is rank deficient). At the end of
     the period the actor u = -K x is refitted to the critic's greedy control with B only:
     K x_k = (R + B^T P B)^{-1} B^T P (x_{k+1} - B u_k) (eq. 21 with sigma(x) = x). Never reads A.
 
@@ -768,28 +783,41 @@ def actor_critic(
     change, P_old, n_samples = np.inf, None, 0
     converged = False
     for j in range(opts.max_iter):
-        data = collect_transitions(system, K, N, gen, ex, divergence_bound=opts.divergence_bound)
-        n_samples += N
-        # TD regressor (N, L) and targets; each row is divided by |x_k|^2 (both sides are
-        # quadratic in x), so late, small states of a trajectory weigh as much as early ones
-        scale = 1.0 / np.maximum(np.einsum("ki,ki->k", data.x, data.x), 1e-300)
-        dphi = (basis(data.x) - basis(data.x_next)) * scale[:, None]
-        r = cost.stage(data.x, data.u) * scale
-        sv = np.linalg.svd(dphi, compute_uv=False)
-        rank = int(np.sum(sv > opts.rank_rtol * sv[0])) if sv[0] > 0 else 0
-        if rank < L:
-            raise InsufficientExcitationError(
-                f"actor-critic period {j}: the TD regressor has rank {rank} but there are {L} "
-                f"critic weights ({N} samples); add excitation (more samples per period, "
-                "more frequent state resets)"
+        # the period lasts until the TD data excite every critic weight: chunks of N samples,
+        # at most ``max_period_chunks`` of them, are measured before the actor is updated
+        chunks: list[Transitions] = []
+        while True:
+            chunks.append(
+                collect_transitions(system, K, N, gen, ex, divergence_bound=opts.divergence_bound)
             )
+            n_samples += N
+            data = Transitions(
+                np.concatenate([c.x for c in chunks]),
+                np.concatenate([c.u for c in chunks]),
+                np.concatenate([c.x_next for c in chunks]),
+            )
+            # TD regressor (N, L) and targets; each row is divided by |x_k|^2 (both sides are
+            # quadratic in x), so late, small states of a trajectory weigh as much as early ones
+            scale = 1.0 / np.maximum(np.einsum("ki,ki->k", data.x, data.x), 1e-300)
+            dphi = (basis(data.x) - basis(data.x_next)) * scale[:, None]
+            r = cost.stage(data.x, data.u) * scale
+            sv = np.linalg.svd(dphi, compute_uv=False)
+            rank = int(np.sum(sv > opts.rank_rtol * sv[0])) if sv[0] > 0 else 0
+            if rank == L:
+                break
+            if len(chunks) >= opts.max_period_chunks:
+                raise InsufficientExcitationError(
+                    f"actor-critic period {j}: the TD regressor has rank {rank} but there are "
+                    f"{L} critic weights ({data.n_samples} samples); add excitation (more "
+                    "frequent state resets, larger max_period_chunks)"
+                )
         # critic: recursive least squares on the TD residual, one update per transition, in
         # square-root information form (QR update of [R_f z]; S = (R_f^T R_f)^{-1} is the RLS
         # covariance), started from the prior S_0 = rls_init I around the previous critic
         Rz = np.zeros((L + 1, L + 1))
         Rz[:L, :L] = np.eye(L) / np.sqrt(opts.rls_init)
         Rz[:L, L] = Rz[:L, :L] @ p
-        for k in range(N):
+        for k in range(data.n_samples):
             Rz[L, :L], Rz[L, L] = dphi[k], r[k]
             Rz[:L] = np.linalg.qr(Rz, mode="r")[:L]
             Rz[L] = 0.0

@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from adpkit import DiscreteLinearSystem, QuadraticCost
@@ -151,6 +151,10 @@ def test_random_systems_match_scipy_dare(n, m, seed):
     A, B = random_stabilizable(n, m, rng)
     Q, R = np.eye(n), np.eye(m)
     P_ref = sla.solve_discrete_are(A, B, Q, R)
+    # Badly conditioned problems (cond(P*) > 1e4, about 0.5% of draws: B nearly orthogonal to
+    # the unstable mode) make the LS regressors numerically rank deficient; the data solvers
+    # refuse them with InsufficientExcitationError (test_ill_conditioned_problem_is_refused).
+    assume(np.linalg.cond(P_ref) <= 1e4)
     K_ref = np.linalg.solve(R + B.T @ P_ref @ B, B.T @ P_ref @ A)
     K0 = dare(A, B, Q, 10.0 * R).K  # stabilizing gain of a perturbed problem
     with warnings.catch_warnings():
@@ -160,6 +164,20 @@ def test_random_systems_match_scipy_dare(n, m, seed):
         assert res.converged, name
         assert relative_error(res.P, P_ref) <= REL_TOL, (name, relative_error(res.P, P_ref))
         assert np.linalg.norm(res.K - K_ref) <= REL_TOL * max(1.0, np.linalg.norm(K_ref)), name
+
+
+def test_ill_conditioned_problem_is_refused_not_answered_wrong():
+    rng = np.random.default_rng(1160)  # the draw of the property test above with this seed
+    n, m = int(rng.integers(1, 7)), int(rng.integers(1, 4))
+    A, B = random_stabilizable(n, m, rng)
+    P_ref = sla.solve_discrete_are(A, B, np.eye(n), np.eye(m))
+    assert np.linalg.cond(P_ref) > 1e4
+    system, cost = DiscreteLinearSystem(A, B), QuadraticCost(np.eye(n), np.eye(m))
+    K0 = dare(A, B, np.eye(n), 10.0 * np.eye(m)).K
+    with pytest.raises(InsufficientExcitationError, match="rank"):
+        policy_iteration(system, cost, K0, method="data", rng=np.random.default_rng(0))
+    # the model-based solver is unaffected
+    assert relative_error(policy_iteration(system, cost, K0).P, P_ref) <= REL_TOL
 
 
 # --- rates and monotonicity -----------------------------------------------------------------
@@ -325,12 +343,18 @@ def test_insufficient_excitation_is_reported(ex1):
     data = Transitions(x, u, x @ A1.T + u @ B1.T)
     with pytest.raises(InsufficientExcitationError, match="rank"):
         evaluate_policy_lstsq(data, cost, K0_EX1)
-    # a near-deadbeat actor makes 10-step trajectories nearly rank deficient
-    rng = np.random.default_rng(5)
-    A, B = random_stabilizable(4, 3, rng)
-    K0 = dare(A, B, np.eye(4), 1e-4 * np.eye(3)).K
-    with pytest.raises(InsufficientExcitationError, match="TD regressor has rank"):
-        actor_critic(DiscreteLinearSystem(A, B), QuadraticCost(np.eye(4), np.eye(3)), K0, rng=rng)
+    # actor-critic: a period too short to excite the 3 critic weights, and no extension
+    short = LQROptions(samples_per_iter=2, max_period_chunks=1)
+    with pytest.raises(InsufficientExcitationError, match="TD regressor has rank 2 but there"):
+        actor_critic(system, cost, K0_EX1, rng=np.random.default_rng(0), options=short)
+
+
+def test_actor_critic_extends_short_periods_until_exciting(ex1):
+    system, cost = ex1
+    opts = LQROptions(samples_per_iter=2, max_period_chunks=10)
+    res = actor_critic(system, cost, K0_EX1, rng=np.random.default_rng(0), options=opts)
+    assert relative_error(res.P, P_EX1) <= REL_TOL
+    assert res.n_samples % 2 == 0 and res.n_samples >= 2 * 2 * res.n_iter  # >= 2 chunks each
 
 
 def test_unknown_options_are_refused(ex1):
