@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -85,7 +86,9 @@ def test_set_refuses_unknown_keys_and_ill_typed_values(toy, key, value, match):
 
 def test_cli_list_run_json_and_folder(toy, tmp_path, capsys):
     assert cli.main(["list"]) == 0
-    assert "toy_experiment  a toy for the CLI tests" in capsys.readouterr().out
+    listing = capsys.readouterr().out
+    assert re.search(r"^toy_experiment +a toy for the CLI tests$", listing, re.M)
+    assert "jagannathan_lqr_pi_vi" in listing
     rc = cli.main(["run", "toy_experiment", "--quick", "--seed", "3", "--json", "--out",
                    str(tmp_path), "--set", "scale=0.5"])
     assert rc == 0
