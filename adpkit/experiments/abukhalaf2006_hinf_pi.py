@@ -176,6 +176,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "nl_attenuation_final": float(rho_nl[-1]),
         "nl_attenuation_max": float(np.max(rho_nl)),
         "nl_max_abs_u": float(np.max(np.abs(U_nl))),
+        "nl_max_abs_state": float(np.max(np.abs(X_nl))),
         "con_converged": float(con.converged),
         "con_n_outer": float(con.n_outer),
         "con_hji_residual": con.hji_residual,
@@ -196,6 +197,8 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "random mesh points (UNKNOWN in the spec; a larger region makes the outer loop "
         "oscillate with this basis); the 45-term even basis of degrees 2 and 4 and "
         "d(t) = 5 sin(t) e^{-t} are from the literature, unverified; x0 = 0 is a choice.",
+        f"The simulated states reach |x| = {np.max(np.abs(X_nl)):.3g}, outside the mesh region "
+        f"(half-width {cfg.region:g}): there the feedback extrapolates the polynomial value.",
         "The nonlinear values are least-squares approximations: their monotonicity is reported, "
         "not required (the proofs are for the exact value functions).",
         "S1-08 reports attenuation ~16 (unconstrained) and ~10 (constrained) for its own, "
