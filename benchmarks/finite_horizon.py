@@ -20,13 +20,10 @@ import numpy as np
 
 from adpkit.bases import PolynomialBasis
 from adpkit.costs import QuadraticCost
-from adpkit.experiments.cheng2007_chained import ChainedSystem, chained_basis, nlp_comparison
-from adpkit.solvers.finite_horizon import (
-    FiniteHorizonOptions,
-    grid_mesh,
-    random_mesh,
-    solve_finite_horizon,
-)
+from adpkit.experiments.cheng2007_chained import nlp_comparison
+from adpkit.mesh import grid_mesh, random_mesh
+from adpkit.solvers.finite_horizon import FiniteHorizonOptions, solve_finite_horizon
+from adpkit.systems.chained import ChainedSystem, chained_basis
 from adpkit.systems.linear import ContinuousLinearSystem
 
 

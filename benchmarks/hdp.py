@@ -20,6 +20,7 @@ import numpy as np
 
 from adpkit.bases import PolynomialBasis
 from adpkit.costs.quadratic import QuadraticCost
+from adpkit.mesh import grid_mesh
 from adpkit.solvers.hdp import HDPOptions, _bounded_argmin, _Model, hdp
 from adpkit.systems.base import DiscreteTimeSystem
 from adpkit.systems.jagannathan import DierksOfflineNonlinear
@@ -47,8 +48,7 @@ class CoupledExample2(DiscreteTimeSystem):
 
 
 def grid(n: int, per_axis: int, half: float = 0.5) -> np.ndarray:
-    g = np.linspace(-half, half, per_axis)
-    return np.stack(np.meshgrid(*([g] * n), indexing="ij"), axis=-1).reshape(-1, n)
+    return grid_mesh(-half, half, per_axis, n)
 
 
 def loop_hdp(model, cost, critic, actor, X, max_iter, tol, u_bound):  # type: ignore[no-untyped-def]

@@ -70,7 +70,7 @@ def test_names_and_sizes(rng):
 def test_bad_input(rng):
     with pytest.raises(InvalidParameterError, match="widths"):
         GaussianRBFBasis(np.zeros((2, 2)), 0.0)
-    with pytest.raises(InvalidParameterError, match="low < high"):
+    with pytest.raises(InvalidParameterError, match="high > low"):
         GaussianRBFBasis.grid([1, 0], [0, 1], 3)
     with pytest.raises(UnknownOptionError, match="valid values"):
         SigmoidLayerBasis(np.ones((2, 3)), activation="relu")

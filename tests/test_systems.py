@@ -6,6 +6,7 @@ import pytest
 import adpkit
 from adpkit.errors import AdpkitError, InvalidParameterError, NonFiniteError, ShapeError
 from adpkit.systems import check_system, numerical_jacobian
+from adpkit.systems.chained import ChainedSystem
 from adpkit.systems.jagannathan import (
     DierksOfflineNonlinear,
     DierksOnlineNonlinear,
@@ -22,6 +23,7 @@ ALL_SYSTEMS = [
     DierksOnlineNonlinear(),
     DierksTrackingSystem(),
     RTAC(),
+    ChainedSystem(),
     adpkit.ContinuousLinearSystem([[2, 3], [5, 6]], np.diag([1.0, 2.0])),
 ]
 
@@ -95,3 +97,15 @@ def test_from_statespace_without_control_names_the_extra(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", fake_import)
     with pytest.raises(ImportError, match=r"adpkit\[bench\]"):
         adpkit.DiscreteLinearSystem.from_statespace(object())
+
+
+def test_chained_system_rhs_and_basis_order():
+    from adpkit.systems.chained import chained_basis
+
+    s = ChainedSystem()
+    x, u = np.array([0.5, -1.0, 2.0]), np.array([0.3, -0.7])
+    np.testing.assert_allclose(s.xdot(x, u), [0.3, -0.7, 0.5 * -0.7])
+    names = chained_basis().feature_names
+    assert len(names) == 21
+    assert names[:6] == ["x1^2", "x2^2", "x3^2", "x1*x2", "x1*x3", "x2*x3"]
+    assert names[-1] == "x2*x3^3"

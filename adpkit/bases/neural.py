@@ -39,12 +39,11 @@ class GaussianRBFBasis(Basis):
 
         The default width is the grid spacing (largest over axes).
         """
+        from adpkit.mesh import grid_mesh
+
         lo = np.atleast_1d(np.asarray(low, float))
         hi = np.atleast_1d(np.asarray(high, float))
-        if lo.shape != hi.shape or np.any(hi <= lo):
-            raise InvalidParameterError(f"need low < high elementwise, got {lo} and {hi}")
-        axes = [np.linspace(a, b, int(per_axis)) for a, b in zip(lo, hi, strict=True)]
-        C = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, lo.size)
+        C = grid_mesh(lo, hi, per_axis)
         if width is None:
             width = float(np.max((hi - lo) / max(int(per_axis) - 1, 1)))
         return cls(C, width)

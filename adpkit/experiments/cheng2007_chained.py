@@ -19,64 +19,16 @@ from typing import Any
 import numpy as np
 
 from adpkit._typing import FloatArray
-from adpkit.bases import PolynomialBasis
 from adpkit.costs import QuadraticCost, TanhSaturatedCost
 from adpkit.errors import BackwardEscapeError, MissingDependencyError
 from adpkit.experiments.base import Check, Experiment, Result, register
+from adpkit.mesh import grid_mesh
 from adpkit.solvers.finite_horizon import (
     FiniteHorizonOptions,
     FiniteHorizonResult,
-    grid_mesh,
     solve_finite_horizon,
 )
-from adpkit.systems.base import ContinuousTimeSystem
-
-#: exponents of eq. (21) in the decoded order w1..w21 (seed-spec S1-05)
-CHAINED_EXPONENTS = np.array([
-    (2, 0, 0), (0, 2, 0), (0, 0, 2), (1, 1, 0), (1, 0, 1), (0, 1, 1),
-    (4, 0, 0), (0, 4, 0), (0, 0, 4), (2, 2, 0), (2, 0, 2), (0, 2, 2),
-    (2, 1, 1), (1, 2, 1), (1, 1, 2),
-    (3, 1, 0), (3, 0, 1), (1, 3, 0), (1, 0, 3), (0, 3, 1), (0, 1, 3),
-])
-
-
-def chained_basis() -> PolynomialBasis:
-    """The 21-term basis of eq. (21), w1 x1^2 + w2 x2^2 + ... + w21 x2 x3^3."""
-    return PolynomialBasis(3, exponents=CHAINED_EXPONENTS)
-
-
-@dataclass(frozen=True)
-class ChainedSystem(ContinuousTimeSystem):
-    """Chained form xdot = [u1, u2, x1 u2] (S1-05, eq. 20).
-
-    State x = (x1, x2, x3), input u = (u1, u2), no drift. Equilibrium: every x with u = 0; the
-    origin is not stabilizable by continuous static feedback (Brockett), so no smooth
-    infinite-horizon value exists. Reference: Cheng, Lewis & Abu-Khalaf, Automatica 2007.
-    """
-
-    n_states: int = 3
-    n_inputs: int = 2
-
-    def f(self, x: FloatArray) -> FloatArray:
-        return np.zeros_like(np.asarray(x, dtype=float))
-
-    def g(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
-        G = np.zeros(x.shape[:-1] + (3, 2))
-        G[..., 0, 0] = 1.0
-        G[..., 1, 1] = 1.0
-        G[..., 2, 1] = x[..., 0]
-        return G
-
-    def f_jacobian(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
-        return np.zeros(x.shape[:-1] + (3, 3))
-
-    def casadi_rhs(self, x: Any, u: Any) -> Any:
-        """CasADi expression of f + g u for the NLP oracle."""
-        import casadi as ca
-
-        return ca.vertcat(u[0], u[1], x[0] * u[1])
+from adpkit.systems.chained import ChainedSystem, chained_basis
 
 
 def nlp_comparison(

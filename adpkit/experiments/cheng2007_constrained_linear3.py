@@ -17,8 +17,9 @@ from adpkit.bases import QuadraticBasis
 from adpkit.costs import TanhSaturatedCost
 from adpkit.experiments.base import Check, Experiment, Result, register
 from adpkit.experiments.cheng2007_chained import initial_states, nlp_comparison
+from adpkit.mesh import grid_mesh
 from adpkit.oracles import care
-from adpkit.solvers.finite_horizon import FiniteHorizonOptions, grid_mesh, solve_finite_horizon
+from adpkit.solvers.finite_horizon import FiniteHorizonOptions, solve_finite_horizon
 from adpkit.systems.linear import ContinuousLinearSystem
 
 A28 = np.array([[2.0, 1.0, 1.0], [1.0, -1.0, 0.0], [0.0, 0.0, 1.0]])

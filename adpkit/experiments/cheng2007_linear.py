@@ -15,8 +15,9 @@ import numpy as np
 from adpkit.bases import QuadraticBasis
 from adpkit.costs import QuadraticCost
 from adpkit.experiments.base import Check, Experiment, Result, register
+from adpkit.mesh import grid_mesh
 from adpkit.oracles.finite_horizon import riccati_de
-from adpkit.solvers.finite_horizon import FiniteHorizonOptions, grid_mesh, solve_finite_horizon
+from adpkit.solvers.finite_horizon import FiniteHorizonOptions, solve_finite_horizon
 from adpkit.systems.linear import ContinuousLinearSystem
 
 A18 = np.array([[2.0, 3.0], [5.0, 6.0]])

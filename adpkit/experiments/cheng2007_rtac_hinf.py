@@ -18,9 +18,10 @@ from scipy.integrate import cumulative_trapezoid
 from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs import QuadraticCost, TanhSaturatedCost
 from adpkit.experiments.base import Check, Experiment, Result, register
+from adpkit.mesh import grid_mesh
 from adpkit.oracles.finite_horizon import riccati_de
 from adpkit.simulate import simulate_ct
-from adpkit.solvers.finite_horizon import FiniteHorizonOptions, grid_mesh, solve_finite_horizon
+from adpkit.solvers.finite_horizon import FiniteHorizonOptions, solve_finite_horizon
 from adpkit.systems.rtac import RTAC
 
 

@@ -22,6 +22,7 @@ from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.experiments.base import Check, Experiment, Result, register
 from adpkit.learners.identifier import NNIdentifier
+from adpkit.mesh import grid_mesh
 from adpkit.oracles.riccati import dare
 from adpkit.simulate import linear_policy, simulate
 from adpkit.solvers.hdp import hdp
@@ -60,8 +61,7 @@ class Config:
 
 def mesh(half: float, per_axis: int) -> np.ndarray:
     """The (per_axis^2, 2) training mesh of [-half, half]^2."""
-    g = np.linspace(-half, half, int(per_axis))
-    return np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
+    return grid_mesh(-half, half, per_axis, 2)
 
 
 def exploration_data(

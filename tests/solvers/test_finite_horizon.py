@@ -14,14 +14,13 @@ from adpkit.errors import (
     InvalidParameterError,
     ShapeError,
 )
+from adpkit.mesh import grid_mesh, random_mesh
 from adpkit.oracles.finite_horizon import riccati_de
 from adpkit.simulate import simulate_ct
 from adpkit.solvers.finite_horizon import (
     FiniteHorizonOptions,
     TerminalProjectionWarning,
-    grid_mesh,
     hji_hamiltonian,
-    random_mesh,
     solve_finite_horizon,
 )
 from adpkit.systems.base import ContinuousTimeSystem
