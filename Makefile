@@ -23,7 +23,7 @@ demo: $(VENV)/.demo-installed
 	@echo "Results: $(abspath $(OUT))/  (report: $(abspath $(OUT))/summary.md)"
 
 test: $(VENV)/.test-installed
-	$(BIN)/python -m pytest -q
+	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q
 
 lint: $(VENV)/.test-installed
 	$(BIN)/ruff check adpkit tests benchmarks examples

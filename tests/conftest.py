@@ -2,9 +2,13 @@
 
 import os
 
-import matplotlib
-import numpy as np
-import pytest
+# small dense problems: BLAS threads only contend on a 2-core machine (set before numpy loads)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import matplotlib  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 matplotlib.use("Agg")
 os.environ.setdefault("ADPKIT_PROGRESS", "0")
