@@ -4,24 +4,20 @@
 import numpy as np
 
 from adpkit.experiments import get_experiment
-from adpkit.experiments._runner import run_experiment
 
 NAME = "hdp_insufficient_iterations"
 
 
-def test_quick_mode_passes_checks(tmp_path):
-    exp = get_experiment(NAME)
-    rec = run_experiment(exp, exp.make_config(quick=True), seed=0, out=tmp_path)
-    assert rec.passed, [c for c in rec.checks if not c.passed]
-    assert (tmp_path / NAME / "regulation_errors.png").is_file()
+def test_quick_run_is_labelled_a_substitute(quick_run):
+    rec = quick_run(NAME)
+    assert (rec.folder / "regulation_errors.png").is_file()
     assert any("SUBSTITUTE" in n for n in rec.result.notes)
 
 
-def test_truncated_policy_is_riccati_iterate():
+def test_truncated_policy_is_riccati_iterate(quick_run):
     """Independent check: the 10-iteration closed loop equals the 10th VI gain from P_0 = 0."""
-    exp = get_experiment(NAME)
-    cfg = exp.make_config(quick=True)
-    rec = run_experiment(exp, cfg, seed=0)
+    cfg = get_experiment(NAME).make_config(quick=True)
+    rec = quick_run(NAME)
     A = np.eye(2) + cfg.Ts * np.array([[0.0, 1.0], [cfg.a21, cfg.a22]])
     B = cfg.Ts * np.array([[0.0], [cfg.b]])
     P = np.zeros((2, 2))

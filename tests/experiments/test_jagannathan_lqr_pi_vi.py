@@ -23,10 +23,8 @@ def _P_dare() -> np.ndarray:
     return sla.solve_discrete_are(A, B, np.eye(2), np.eye(1))
 
 
-def test_quick_mode_passes_checks_and_writes_folder(tmp_path):
-    exp = get_experiment(NAME)
-    rec = run_experiment(exp, exp.make_config(quick=True), seed=0, out=tmp_path)
-    assert rec.passed, [c for c in rec.checks if not c.passed]
+def test_quick_mode_metrics_and_figures(quick_run):
+    rec = quick_run(NAME)
     m = rec.result.metrics
     P = _P_dare()
     np.testing.assert_allclose(
@@ -41,8 +39,8 @@ def test_quick_mode_passes_checks_and_writes_folder(tmp_path):
     # every A-tier check is present
     sources = {c.source.split(" ")[1] for c in rec.checks if c.source.startswith("seed-spec")}
     assert {"A1", "A2", "A4", "A6"} <= sources
-    folder = tmp_path / NAME
-    for f in ("config.json", "metrics.json", "arrays.npz", "P_entries.png", "K_entries.png"):
+    folder = rec.folder
+    for f in ("P_entries.png", "K_entries.png"):
         assert (folder / f).is_file(), f
 
 
@@ -56,9 +54,9 @@ def test_same_seed_same_arrays():
         np.testing.assert_array_equal(a[k], b[k])
 
 
-def test_cli_quick_json():
+def test_cli_quick_json(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "adpkit", "run", NAME, "--quick", "--json"],
+        [sys.executable, "-m", "adpkit", "run", NAME, "--quick", "--json", "--out", str(tmp_path)],
         capture_output=True,
         text=True,
         timeout=120,
@@ -71,8 +69,8 @@ def test_cli_quick_json():
 
 
 @pytest.mark.slow
-def test_full_mode_passes_checks(tmp_path):
+def test_full_mode_uses_20_samples_per_iteration():
     exp = get_experiment(NAME)
-    rec = run_experiment(exp, exp.make_config(quick=False), seed=1, out=tmp_path)
+    rec = run_experiment(exp, exp.make_config(quick=False), seed=1)
     assert rec.passed, [c for c in rec.checks if not c.passed]
     assert rec.result.metrics["pi_data_n_samples"] == 20 * rec.result.metrics["pi_data_n_iter"]
