@@ -13,8 +13,14 @@ True
 """
 
 from adpkit import errors, oracles
-from adpkit.bases import Basis, PolynomialBasis, QuadraticBasis
-from adpkit.costs import QuadraticCost
+from adpkit.bases import (
+    Basis,
+    GaussianRBFBasis,
+    PolynomialBasis,
+    QuadraticBasis,
+    SigmoidLayerBasis,
+)
+from adpkit.costs import QuadraticCost, TanhSaturatedCost
 from adpkit.errors import AdpkitError, ConvergenceWarning
 from adpkit.simulate import Trajectory, linear_policy, simulate, simulate_ct
 from adpkit.systems import (
@@ -37,9 +43,12 @@ __all__ = [
     "ConvergenceWarning",
     "DiscreteLinearSystem",
     "DiscreteTimeSystem",
+    "GaussianRBFBasis",
     "PolynomialBasis",
     "QuadraticBasis",
     "QuadraticCost",
+    "SigmoidLayerBasis",
+    "TanhSaturatedCost",
     "Trajectory",
     "__version__",
     "check_system",

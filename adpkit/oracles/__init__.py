@@ -1,5 +1,9 @@
-"""Exact answers: DARE/CARE, Lyapunov policy costs (and finite-horizon and game Riccati)."""
+"""Exact answers: DARE/CARE, Lyapunov policy costs, the Riccati differential equation, the game
+Riccati equation (H-infinity) and a direct-method NLP optimum (CasADi, ``bench`` extra)."""
 
+from adpkit.oracles.finite_horizon import RiccatiDESolution, riccati_de
+from adpkit.oracles.game import GameRiccatiSolution, game_care, game_care_residual, min_attenuation
+from adpkit.oracles.nlp import NLPResult, solve_ocp_nlp
 from adpkit.oracles.riccati import (
     RiccatiSolution,
     care,
@@ -12,6 +16,9 @@ from adpkit.oracles.riccati import (
 )
 
 __all__ = [
+    "GameRiccatiSolution",
+    "NLPResult",
+    "RiccatiDESolution",
     "RiccatiSolution",
     "care",
     "care_residual",
@@ -19,5 +26,10 @@ __all__ = [
     "dare",
     "dare_residual",
     "dt_policy_cost",
+    "game_care",
+    "game_care_residual",
+    "min_attenuation",
+    "riccati_de",
+    "solve_ocp_nlp",
     "spectral_radius",
 ]
