@@ -14,13 +14,13 @@ the figures here (trajectories, control, value weights) are this library's own.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
 from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.experiments.base import Check, Experiment, Result, register
+from adpkit.experiments.dierks2009_offline_hdp_linear import Config as LinearConfig
 from adpkit.experiments.dierks2009_offline_hdp_linear import identify, mesh
 from adpkit.oracles.riccati import dare
 from adpkit.simulate import simulate
@@ -31,33 +31,14 @@ A_LIN = np.array([[0.0, -0.5], [-0.9, 0.0]])
 
 
 @dataclass(frozen=True)
-class Config:
+class Config(LinearConfig):
     """Parameters; as in dierks2009_offline_hdp_linear (the spec: "bases, identifier and
     training set are as in example 1"). UNKNOWN (defaults not in the source): identifier size,
     activation, input scale, C_s, lambda_0, exploration data (open loop is bounded here, so
     u = noise only), passes, mesh density, minimization box, x0 of the trajectory figure."""
 
-    n_hidden: int = 30
-    input_scale: float = 0.3
-    activation: Literal["tanh", "sigmoid"] = "tanh"
-    alpha_s: float = 0.09
-    beta_s: float = 0.0027
-    C_s: float = 1.0
-    lambda0: float = 0.0
-    n_episodes: int = 400
-    episode_length: int = 5
-    explore_x_range: float = 0.5
-    explore_u_noise: float = 1.0
     explore_gain: tuple[float, float] = (0.0, 0.0)
-    n_epochs: int = 200
-    mesh_per_axis: int = 21
-    region_half_width: float = 0.5
-    u_bound: float = 1.5
-    max_iter: int = 300
     x0: tuple[float, float] = (0.5, -0.5)
-    n_steps: int = 30
-    n_cost_states: int = 20
-    cost_horizon: int = 100
 
 
 def run(config: Config, rng: np.random.Generator) -> Result:
