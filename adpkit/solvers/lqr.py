@@ -607,6 +607,63 @@ def _n_per_iter(opts: LQROptions, unknowns: int) -> int:
 # ---------------------------------------------------------------------------------------------
 
 
+def _value_policy_loop(
+    name: Literal["policy_iteration", "value_iteration"],
+    system: DiscreteTimeSystem,
+    cost: QuadraticCost,
+    K: FloatArray,
+    method: Method,
+    rng: np.random.Generator | None,
+    opts: LQROptions,
+    model_value: Callable[[FloatArray, FloatArray, FloatArray, FloatArray], FloatArray],
+    data_value: Callable[[Transitions, FloatArray, FloatArray], FloatArray],
+) -> LQRResult:
+    """The loop shared by PI and VI: value step (17)/(19), then greedy improvement (18)/(20).
+
+    The value step gets the gain K_j and the previous value P_j (0 before the first step);
+    ``method="model"`` uses A and B, ``method="data"`` least squares on fresh samples of the
+    policy K_j and B only.
+    """
+    what = name.replace("_", " ")
+    n = system.n_states
+    Ks, Ps = [K], []
+    P_old = np.zeros((n, n))
+    change, n_samples = np.inf, 0
+    if method == "model":
+        lin = as_linear_dt(system)
+        A, B = lin.A, lin.B
+    else:
+        gen = _rng(rng, needed=True)
+        B = _input_matrix(system)
+        ex = opts.exploration or Exploration()
+        N = _n_per_iter(opts, minimal_samples(n))
+    converged = False
+    for j in range(opts.max_iter):
+        if method == "model":
+            P = model_value(A, B, K, P_old)
+            P = 0.5 * (P + P.T)
+            _check_value(P, opts, j, what)
+            K = _greedy(cost, B, P, A)  # (18) / (20)
+        else:
+            data = collect_transitions(
+                system, K, N, gen, ex, divergence_bound=opts.divergence_bound
+            )
+            n_samples += N
+            P = data_value(data, K, P_old)
+            _check_value(P, opts, j, what)
+            if name == "policy_iteration":
+                _check_evaluated(P, j, "policy iteration (data)")
+            K = improve_policy_lstsq(data, cost, B, P, rank_rtol=opts.rank_rtol)  # (18) / (20)
+        Ps.append(P)
+        Ks.append(K)
+        change = _rel_change(P, P_old if j > 0 else None)
+        P_old = P
+        if change <= opts.tol:
+            converged = True
+            break
+    return _finish(name, method, Ps, Ks, converged, n_samples, opts, change)
+
+
 def policy_iteration(
     system: DiscreteTimeSystem,
     cost: QuadraticCost,
@@ -639,48 +696,26 @@ def policy_iteration(
     opts = _options(options)
     n, m = system.n_states, system.n_inputs
     K = as_matrix("K0", K0, (m, n))
-    Ks, Ps = [K], []
-    change, P_old, n_samples = np.inf, None, 0
     if method == "model":
         lin = as_linear_dt(system)
-        A, B = lin.A, lin.B
-        rho = spectral_radius(A - B @ K)
+        rho = spectral_radius(lin.A - lin.B @ K)
         if rho >= 1.0:
             raise NotStabilizingError(
                 f"K0 is not stabilizing: spectral radius of A - B K0 is {rho:.6g} (must be < 1); "
                 "policy iteration needs an admissible initial policy"
             )
-    else:
-        gen = _rng(rng, needed=True)
-        B = _input_matrix(system)
-        ex = opts.exploration or Exploration()
-        N = _n_per_iter(opts, minimal_samples(n))
-    converged = False
-    for j in range(opts.max_iter):
-        if method == "model":
-            Acl = A - B @ K
-            # (17) model based: P = Acl^T P Acl + Q + K^T R K (discrete Lyapunov)
-            P = sla.solve_discrete_lyapunov(Acl.T, cost.Q + K.T @ cost.R @ K)
-            P = 0.5 * (P + P.T)
-            _check_value(P, opts, j, "policy iteration")
-            K = _greedy(cost, B, P, A)  # (18)
-        else:
-            data = collect_transitions(
-                system, K, N, gen, ex, divergence_bound=opts.divergence_bound
-            )
-            n_samples += N
-            P = evaluate_policy_lstsq(data, cost, K, rank_rtol=opts.rank_rtol)  # (17)
-            _check_value(P, opts, j, "policy iteration")
-            _check_evaluated(P, j, "policy iteration (data)")
-            K = improve_policy_lstsq(data, cost, B, P, rank_rtol=opts.rank_rtol)  # (18)
-        Ps.append(P)
-        Ks.append(K)
-        change = _rel_change(P, P_old)
-        P_old = P
-        if change <= opts.tol:
-            converged = True
-            break
-    return _finish("policy_iteration", method, Ps, Ks, converged, n_samples, opts, change)
+
+    def model_value(A: FloatArray, B: FloatArray, K: FloatArray, P_old: FloatArray) -> FloatArray:
+        # (17) model based: P = Acl^T P Acl + Q + K^T R K (discrete Lyapunov)
+        Acl = A - B @ K
+        return sla.solve_discrete_lyapunov(Acl.T, cost.Q + K.T @ cost.R @ K)
+
+    def data_value(data: Transitions, K: FloatArray, P_old: FloatArray) -> FloatArray:
+        return evaluate_policy_lstsq(data, cost, K, rank_rtol=opts.rank_rtol)  # (17)
+
+    return _value_policy_loop(
+        "policy_iteration", system, cost, K, method, rng, opts, model_value, data_value
+    )
 
 
 def value_iteration(
@@ -710,41 +745,17 @@ def value_iteration(
     opts = _options(options)
     n, m = system.n_states, system.n_inputs
     K = np.zeros((m, n)) if K0 is None else as_matrix("K0", K0, (m, n))
-    P_old = np.zeros((n, n))
-    Ks, Ps = [K], []
-    change, n_samples = np.inf, 0
-    if method == "model":
-        lin = as_linear_dt(system)
-        A, B = lin.A, lin.B
-    else:
-        gen = _rng(rng, needed=True)
-        B = _input_matrix(system)
-        ex = opts.exploration or Exploration()
-        N = _n_per_iter(opts, minimal_samples(n))
-    converged = False
-    for j in range(opts.max_iter):
-        if method == "model":
-            Acl = A - B @ K
-            P = cost.Q + K.T @ cost.R @ K + Acl.T @ P_old @ Acl  # (19) model based
-            P = 0.5 * (P + P.T)
-            _check_value(P, opts, j, "value iteration")
-            K = _greedy(cost, B, P, A)  # (20)
-        else:
-            data = collect_transitions(
-                system, K, N, gen, ex, divergence_bound=opts.divergence_bound
-            )
-            n_samples += N
-            P = value_update_lstsq(data, cost, P_old, rank_rtol=opts.rank_rtol)  # (19)
-            _check_value(P, opts, j, "value iteration")
-            K = improve_policy_lstsq(data, cost, B, P, rank_rtol=opts.rank_rtol)  # (20)
-        Ps.append(P)
-        Ks.append(K)
-        change = _rel_change(P, P_old if j > 0 else None)
-        P_old = P
-        if change <= opts.tol:
-            converged = True
-            break
-    return _finish("value_iteration", method, Ps, Ks, converged, n_samples, opts, change)
+
+    def model_value(A: FloatArray, B: FloatArray, K: FloatArray, P_old: FloatArray) -> FloatArray:
+        Acl = A - B @ K
+        return cost.Q + K.T @ cost.R @ K + Acl.T @ P_old @ Acl  # (19) model based
+
+    def data_value(data: Transitions, K: FloatArray, P_old: FloatArray) -> FloatArray:
+        return value_update_lstsq(data, cost, P_old, rank_rtol=opts.rank_rtol)  # (19)
+
+    return _value_policy_loop(
+        "value_iteration", system, cost, K, method, rng, opts, model_value, data_value
+    )
 
 
 def actor_critic(
