@@ -86,6 +86,10 @@ class OnlineRegulatorOptions:
     noise_std : standard deviation of the probing noise added to u
     state_bound : a run stops with DivergenceError when max |x| exceeds it
     weight_bound : ... or when max |W_c|, |W_A| exceeds it
+    on_divergence : what a learner that crosses a bound (or goes non-finite) does: "raise"
+        (default) stops the whole run with :class:`DivergenceError`; "freeze" stops updating
+        that learner only (its state stays at the last good step), records the step and the
+        diagnostic in the state and result, and lets the other learners of the batch go on
     """
 
     alpha_c: float = 1e-6
@@ -100,9 +104,11 @@ class OnlineRegulatorOptions:
     noise_std: float = 0.1
     state_bound: float = 1e6
     weight_bound: float = 1e8
+    on_divergence: Literal["raise", "freeze"] = "raise"
 
     def __post_init__(self) -> None:
         check_option("excitation", self.excitation, _EXCITATIONS)
+        check_option("on_divergence", self.on_divergence, ("raise", "freeze"))
         check_option("solver", self.solver, _SOLVERS)
         check_positive("alpha_a", self.alpha_a)
         a = float(self.alpha_c)
@@ -145,6 +151,9 @@ class OnlineRegulatorState:
     E_c : (..., j) auxiliary error E_{c,k} = Y_{k-1} + W_{c,k}^T X_{k-1} (24)
     n_filled : number of valid columns of X (<= j)
     critic_updates : number of critic updates (26) done so far
+    diverged : (...) bool, learners frozen by ``on_divergence="freeze"`` (None: all healthy)
+    diverged_step : (...) int, the step k at which each learner diverged (-1: it did not)
+    diagnostics : one message per diverged learner, in the order they diverged
     """
 
     k: int
@@ -156,6 +165,9 @@ class OnlineRegulatorState:
     E_c: FloatArray
     n_filled: int
     critic_updates: int
+    diverged: np.ndarray | None = None
+    diverged_step: np.ndarray | None = None
+    diagnostics: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -180,6 +192,11 @@ class OnlineRegulatorResult:
     W_c_hist : (T+1, ..., L) critic weights, or None
     W_A_hist : (T+1, ..., La, m) actor weights, or None
     final_state : the learner state after the last step
+    diverged : (...) bool, the learners frozen after a divergence (``on_divergence="freeze"``;
+        all False otherwise). A frozen learner's weights and state stay at its last good step
+        and its recorded inputs are NaN from its divergence step on (it applies none).
+    diverged_step : (...) int, the step at which each learner diverged, -1 if it did not
+    diagnostics : one message per diverged learner (index, step, what crossed which bound)
     """
 
     W_c: FloatArray
@@ -189,6 +206,14 @@ class OnlineRegulatorResult:
     W_c_hist: FloatArray | None
     W_A_hist: FloatArray | None
     final_state: OnlineRegulatorState
+    diverged: np.ndarray | None = None
+    diverged_step: np.ndarray | None = None
+    diagnostics: tuple[str, ...] = ()
+
+    @property
+    def n_diverged(self) -> int:
+        """How many learners of the batch diverged (and were frozen)."""
+        return 0 if self.diverged is None else int(np.count_nonzero(self.diverged))
 
 
 class OnlineRegulator:
@@ -284,7 +309,8 @@ class OnlineRegulator:
             raise ShapeError("g(x0) contains NaN or inf")
         X = np.zeros(batch + (self.L, self.j))
         Y = np.zeros(batch + (self.j,))
-        return OnlineRegulatorState(0, x.copy(), W_c, W_A, X, Y, Y.copy(), 0, 0)
+        return OnlineRegulatorState(0, x.copy(), W_c, W_A, X, Y, Y.copy(), 0, 0,
+                                    np.zeros(batch, dtype=bool), np.full(batch, -1), ())
 
     def _weights(self, name: str, W: ArrayLike | None, batch: tuple[int, ...],
                  shape: tuple[int, ...]) -> FloatArray:
@@ -313,41 +339,139 @@ class OnlineRegulator:
         (30)-(31) at k+1. When ``reset`` (shape (..., n)) is given, the next state is replaced
         by it after the transition has been recorded.
 
+        With ``on_divergence="freeze"`` a learner whose x_{k+1} or weights are not finite or
+        exceed the bounds keeps its state of step k, is marked in ``diverged`` (with the step
+        and a diagnostic) and is not updated again; its u, r, x_next in :class:`StepInfo` are
+        NaN from then on. The other learners are unaffected (their numbers are the same as in
+        a run without the diverging one).
+
         Raises
         ------
         DivergenceError
-            when x_{k+1} or a weight is not finite or exceeds the bounds of the options.
+            (``on_divergence="raise"``) when x_{k+1} or a weight is not finite or exceeds the
+            bounds of the options.
         """
+        if self.options.on_divergence == "freeze":
+            return self._update_freeze(state, noise, reset)
+        x_new, W_c, W_A, X, Y, E_c, u, r, x_next, e_a, updated = self._advance(
+            state.k, state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c,
+            state.n_filled, noise, reset, check=True)
+        new = dataclasses.replace(
+            state, k=state.k + 1, x=x_new, W_c=W_c, W_A=W_A, X=X, Y=Y, E_c=E_c,
+            n_filled=min(state.n_filled + 1, self.j),
+            critic_updates=state.critic_updates + int(updated))
+        return new, StepInfo(u, r, x_next, e_a)
+
+    def _advance(
+        self, k: int, x: FloatArray, W_c: FloatArray, W_A: FloatArray, Xb: FloatArray,
+        Yb: FloatArray, E_c: FloatArray, n_filled: int, noise: ArrayLike | None,
+        reset: ArrayLike | None, *, check: bool,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
+               FloatArray, FloatArray, FloatArray, FloatArray | None, bool]:
+        """(23)-(31) for the learners given; ``check`` raises on divergence, otherwise the
+        caller inspects the outputs (rows with a bad x_{k+1} get dphi = 0 so the solve of the
+        others stays finite)."""
         opt = self.options
-        x = state.x
         sig = self.sigma(x)  # sigma(x_k), (..., La)
-        u = np.einsum("...l,...lm->...m", sig, state.W_A)
+        u = np.einsum("...l,...lm->...m", sig, W_A)
         if noise is not None:
             u = u + np.asarray(noise, dtype=float)
         x_next = self.system.step(x, u)
         r = self.cost.stage(x, u)  # r_k
-        self._check(state.k + 1, x_next, "state", opt.state_bound)
         dphi = self.phi(x_next) - self.phi(x)  # dphi_k
+        if check:
+            self._check(k + 1, x_next, "state", opt.state_bound)
+        else:
+            bad_x = _bad_rows(x_next, x.ndim - 1, opt.state_bound)
+            if bad_x.any():
+                dphi = np.where(bad_x[..., None], 0.0, dphi)
         # (24): Y_k, X_k with the newest transition in column 0
-        X = np.concatenate([dphi[..., :, None], state.X[..., :, :-1]], axis=-1)
-        Y = np.concatenate([r[..., None], state.Y[..., :-1]], axis=-1)
-        n_filled = min(state.n_filled + 1, self.j)
-        W_c, W_A, e_a = state.W_c, state.W_A, None
-        critic_updates = state.critic_updates
-        if n_filled == self.j:
-            W_c = critic_update(X, Y, state.E_c, opt.alpha_c, solver=opt.solver,
-                                rcond=opt.rcond)
-            critic_updates += 1
+        X = np.concatenate([dphi[..., :, None], Xb[..., :, :-1]], axis=-1)
+        Y = np.concatenate([r[..., None], Yb[..., :-1]], axis=-1)
+        e_a = None
+        updated = min(n_filled + 1, self.j) == self.j
+        if updated:
+            W_c = critic_update(X, Y, E_c, opt.alpha_c, solver=opt.solver, rcond=opt.rcond)
             W_A, e_a = self.actor_update(W_A, x, x_next, W_c, sig=sig)
-            self._check(state.k + 1, W_c, "critic weights", opt.weight_bound)
-            self._check(state.k + 1, W_A, "actor weights", opt.weight_bound)
+            if check:
+                self._check(k + 1, W_c, "critic weights", opt.weight_bound)
+                self._check(k + 1, W_A, "actor weights", opt.weight_bound)
         E_c = Y + np.einsum("...l,...lj->...j", W_c, X)  # E_{c,k+1} (25)
         x_new = x_next if reset is None else np.broadcast_to(
             np.asarray(reset, dtype=float), x_next.shape).copy()
-        new = OnlineRegulatorState(
-            state.k + 1, x_new, W_c, W_A, X, Y, E_c, n_filled, critic_updates
-        )
-        return new, StepInfo(u, r, x_next, e_a)
+        return x_new, W_c, W_A, X, Y, E_c, u, r, x_next, e_a, updated
+
+    def _update_freeze(
+        self, state: OnlineRegulatorState, noise: ArrayLike | None, reset: ArrayLike | None,
+    ) -> tuple[OnlineRegulatorState, StepInfo]:
+        """:meth:`update` with ``on_divergence="freeze"``: only the healthy learners step."""
+        opt = self.options
+        batch = state.x.shape[:-1]
+        B = int(np.prod(batch)) if batch else 1
+        div = (np.zeros(B, bool) if state.diverged is None
+               else np.asarray(state.diverged, bool).reshape(B).copy())
+        step = (np.full(B, -1) if state.diverged_step is None
+                else np.asarray(state.diverged_step).reshape(B).copy())
+        act = np.flatnonzero(~div)
+        if act.size == 0:  # every learner is frozen: nothing moves
+            nan = np.full(batch + (self.m,), np.nan)
+            return dataclasses.replace(state, k=state.k + 1), StepInfo(
+                nan, np.full(batch, np.nan), np.full(batch + (self.n,), np.nan), None)
+
+        def flat(a: FloatArray) -> FloatArray:
+            return np.asarray(a, dtype=float).reshape((B,) + a.shape[len(batch):])
+
+        def ext(a: ArrayLike | None, dim: int) -> FloatArray | None:
+            if a is None:
+                return None
+            return flat(np.broadcast_to(np.asarray(a, dtype=float), batch + (dim,)))[act]
+
+        old = [flat(a) for a in (state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c)]
+        with np.errstate(over="ignore", invalid="ignore"):
+            x_new, W_c, W_A, X, Y, E_c, u, r, x_next, e_a, updated = self._advance(
+                state.k, *(a[act] for a in old), state.n_filled, ext(noise, self.m),
+                ext(reset, self.n), check=False)
+            bad_x = _bad_rows(x_next, 1, opt.state_bound)
+            bad_w = (_bad_rows(W_c, 1, opt.weight_bound) | _bad_rows(W_A, 1, opt.weight_bound)
+                     if updated else np.zeros_like(bad_x))
+        bad = bad_x | bad_w
+        good = act[~bad]
+        new = [a.copy() for a in old]
+        for full, part in zip(new, (x_new, W_c, W_A, X, Y, E_c), strict=True):
+            full[good] = part[~bad]
+        diagnostics = list(state.diagnostics)
+        for i in np.flatnonzero(bad):
+            b = int(act[i])
+            what, arr, bound = (("state", x_next, opt.state_bound) if bad_x[i] else
+                                ("critic weights", W_c, opt.weight_bound)
+                                if _bad_rows(W_c[i:i + 1], 1, opt.weight_bound)[0]
+                                else ("actor weights", W_A, opt.weight_bound))
+            with np.errstate(invalid="ignore"):
+                big = float(np.max(np.abs(arr[i])))
+            idx = np.unravel_index(b, batch) if batch else ()
+            diagnostics.append(
+                f"learner {tuple(int(v) for v in idx)} diverged at step {state.k + 1}: max "
+                f"|{what}| = {big:.3g} exceeds {bound:g} (or is not finite); frozen at step "
+                f"{state.k}")
+            div[b], step[b] = True, state.k + 1
+        info: list[FloatArray | None] = []
+        for part, dim in ((u, (self.m,)), (r, ()), (x_next, (self.n,)),
+                          (e_a, (self.m,))):
+            if part is None:
+                info.append(None)
+                continue
+            full = np.full((B,) + dim, np.nan)
+            full[good] = part[~bad]
+            info.append(full.reshape(batch + dim))
+        shape = [a.shape for a in (state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c)]
+        xs, Wcs, WAs, Xs, Ys, Es = (a.reshape(s) for a, s in zip(new, shape, strict=True))
+        out = dataclasses.replace(
+            state, k=state.k + 1, x=xs, W_c=Wcs, W_A=WAs, X=Xs, Y=Ys, E_c=Es,
+            n_filled=min(state.n_filled + 1, self.j),
+            critic_updates=state.critic_updates + int(updated),
+            diverged=div.reshape(batch), diverged_step=step.reshape(batch),
+            diagnostics=tuple(diagnostics))
+        return out, StepInfo(info[0], info[1], info[2], info[3])  # type: ignore[arg-type]
 
     def actor_error(
         self, W_A: FloatArray, x: FloatArray, x_next: FloatArray, W_c: FloatArray,
@@ -439,7 +563,8 @@ class OnlineRegulator:
             if record:
                 Xs[k + 1], Us[k] = state.x, info.u  # type: ignore[index]
                 Wc[k + 1], WA[k + 1] = state.W_c, state.W_A  # type: ignore[index]
-        return OnlineRegulatorResult(state.W_c, state.W_A, Xs, Us, Wc, WA, state)
+        return OnlineRegulatorResult(state.W_c, state.W_A, Xs, Us, Wc, WA, state,
+                                     state.diverged, state.diverged_step, state.diagnostics)
 
     def _batch_excitation(
         self, T: int, rng: np.random.Generator | Sequence[np.random.Generator],
@@ -468,6 +593,13 @@ class OnlineRegulator:
         """A copy of this learner with some options replaced."""
         return OnlineRegulator(self.system, self.cost, self.phi, self.sigma, g=self.g,
                                options=dataclasses.replace(self.options, **changes))
+
+
+def _bad_rows(a: FloatArray, n_batch: int, bound: float) -> np.ndarray:
+    """Per learner (the first ``n_batch`` axes): max |a| not finite or above ``bound``."""
+    flat = np.abs(a).reshape(a.shape[:n_batch] + (int(np.prod(a.shape[n_batch:])),))
+    big = np.max(flat, axis=-1) if flat.shape[-1] else np.zeros(a.shape[:n_batch])
+    return ~np.isfinite(big) | (big > bound)
 
 
 def critic_update(

@@ -215,3 +215,45 @@ def test_exploding_run_stops_with_diagnostic():
     reg = example1_learner(OnlineRegulatorOptions(excitation="noise", noise_std=0.1))
     with pytest.raises(DivergenceError, match="max \\|"):
         reg.run([0.5, -0.5], 3000, np.random.default_rng(0), W_A0=WA0, record=False)
+
+
+def test_freeze_stops_only_the_diverging_learner():
+    seeds = [20, 21, 22]
+    x0 = np.array([[0.3, -0.2], [0.8, 0.9], [-0.6, 0.4]])
+    W_A0 = np.stack([WA0, initial_actor_weights([-3.0, -3.0], 12), WA0])  # learner 1 unstable
+    rngs = lambda: [np.random.default_rng(s) for s in seeds]  # noqa: E731
+    with pytest.raises(DivergenceError, match="diverged at step"):
+        example1_learner().run(x0, 200, rngs(), W_A0=W_A0)  # "raise" (default) ends the batch
+    reg = example1_learner(OnlineRegulatorOptions(on_divergence="freeze"))
+    res = reg.run(x0, 200, rngs(), W_A0=W_A0)
+    np.testing.assert_array_equal(res.diverged, [False, True, False])
+    assert res.n_diverged == 1
+    k_div = int(res.diverged_step[1])
+    assert 0 < k_div < 200 and res.diverged_step[0] == res.diverged_step[2] == -1
+    assert len(res.diagnostics) == 1
+    assert res.diagnostics[0].startswith(f"learner (1,) diverged at step {k_div}")
+    # the frozen learner keeps its last good state and weights; it applies no input afterwards
+    for hist in (res.states, res.W_c_hist, res.W_A_hist):
+        np.testing.assert_array_equal(hist[k_div:, 1], np.broadcast_to(hist[k_div - 1, 1],
+                                                                       hist[k_div:, 1].shape))
+    assert np.all(np.isfinite(res.inputs[: k_div - 1, 1]))
+    assert np.all(np.isnan(res.inputs[k_div - 1:, 1]))
+    assert np.max(np.abs(res.states[:k_div, 1])) <= reg.options.state_bound
+    # the healthy learners are exactly what a batch without the diverging one gives
+    keep = [0, 2]
+    ref = reg.run(x0[keep], 200, [np.random.default_rng(seeds[b]) for b in keep],
+                  W_A0=W_A0[keep])
+    assert ref.n_diverged == 0
+    np.testing.assert_allclose(res.W_c_hist[:, keep], ref.W_c_hist, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(res.W_c[keep], ref.W_c, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(res.W_A_hist[:, keep], ref.W_A_hist, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(res.states[:, keep], ref.states, rtol=0, atol=1e-10)
+    # a single learner with "freeze" stops too, with the same diagnostic, instead of raising
+    one = reg.run(x0[1], 200, np.random.default_rng(seeds[1]), W_A0=W_A0[1])
+    assert bool(one.diverged) and int(one.diverged_step) == k_div
+    assert "diverged at step" in one.diagnostics[0]
+
+
+def test_on_divergence_option_is_checked():
+    with pytest.raises(UnknownOptionError, match="on_divergence"):
+        OnlineRegulatorOptions(on_divergence="ignore")  # type: ignore[arg-type]
