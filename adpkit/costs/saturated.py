@@ -15,12 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, as_symmetric, check_last_axis, check_psd
+from adpkit._validation import as_float_array, check_last_axis
+from adpkit.costs.base import StateQuadraticCost
 from adpkit.errors import InvalidParameterError, ShapeError
 
 
 @dataclass(frozen=True, eq=False)
-class TanhSaturatedCost:
+class TanhSaturatedCost(StateQuadraticCost):
     """r(x, u) = x^T Q x + W(u) with the tanh non-quadratic W of eq. (22).
 
     Parameters
@@ -30,15 +31,11 @@ class TanhSaturatedCost:
     bounds : (m,) input bounds a_i > 0 (|u_i| <= a_i)
     """
 
-    Q: FloatArray
-    R: FloatArray
     bounds: FloatArray
 
     def __post_init__(self) -> None:
-        Q = as_symmetric("Q", self.Q)
-        R = as_symmetric("R", self.R)
-        check_psd("Q", Q, strict=False)
-        check_psd("R", R, strict=True)
+        super().__post_init__()
+        R = self.R
         if np.any(np.abs(R - np.diag(np.diag(R))) > 0):
             raise InvalidParameterError("R must be diagonal for the closed-form tanh cost W(u)")
         a = np.atleast_1d(as_float_array("bounds", self.bounds))
@@ -46,26 +43,11 @@ class TanhSaturatedCost:
             raise ShapeError(f"bounds must have shape ({R.shape[0]},), got {a.shape}")
         if np.any(a <= 0):
             raise InvalidParameterError(f"bounds must be > 0, got {a.tolist()}")
-        object.__setattr__(self, "Q", Q)
-        object.__setattr__(self, "R", R)
         object.__setattr__(self, "bounds", a)
-
-    @property
-    def n_states(self) -> int:
-        return self.Q.shape[0]
-
-    @property
-    def n_inputs(self) -> int:
-        return self.R.shape[0]
 
     @property
     def r(self) -> FloatArray:
         return np.diag(self.R)
-
-    def state_cost(self, x: ArrayLike) -> FloatArray:
-        x = np.asarray(x, dtype=float)
-        check_last_axis("x", x, self.n_states)
-        return np.einsum("...i,ij,...j->...", x, self.Q, x)
 
     def input_cost(self, u: ArrayLike) -> FloatArray:
         """W(u) of eq. (22); inf outside the open box |u_i| < a_i."""
@@ -84,9 +66,6 @@ class TanhSaturatedCost:
         """dW/du_i = 2 r_i a_i atanh(u_i / a_i)."""
         u = np.asarray(u, dtype=float)
         return 2 * self.r * self.bounds * np.arctanh(u / self.bounds)
-
-    def stage(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
-        return self.state_cost(x) + self.input_cost(u)
 
     def greedy_control(self, g: ArrayLike, dVdx: ArrayLike) -> FloatArray:
         """u = -A tanh(R^{-1} g^T dV/dx / (2A)) (eq. 23); g (..., n, m), dVdx (..., n)."""

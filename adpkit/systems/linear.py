@@ -54,6 +54,12 @@ class _LinearMixin:
         x = np.asarray(x, dtype=float)
         return np.broadcast_to(self.A, x.shape[:-1] + self.A.shape)
 
+    @classmethod
+    def from_statespace(cls, sys: Any) -> Any:
+        """Build from a ``control.StateSpace`` (python-control) of the matching time domain."""
+        A, B = _from_statespace(sys, discrete=issubclass(cls, DiscreteTimeSystem))
+        return cls(A, B)
+
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(n_states={self.n_states}, n_inputs={self.n_inputs}, "
@@ -72,11 +78,6 @@ class DiscreteLinearSystem(_LinearMixin, DiscreteTimeSystem):
     E : (n, q) array, optional disturbance input matrix
     """
 
-    @classmethod
-    def from_statespace(cls, sys: Any) -> DiscreteLinearSystem:
-        """Build from a discrete-time ``control.StateSpace`` (python-control)."""
-        A, B = _from_statespace(sys, discrete=True)
-        return cls(A, B)
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -90,11 +91,6 @@ class ContinuousLinearSystem(_LinearMixin, ContinuousTimeSystem):
     E : (n, q) array, optional disturbance input matrix
     """
 
-    @classmethod
-    def from_statespace(cls, sys: Any) -> ContinuousLinearSystem:
-        """Build from a continuous-time ``control.StateSpace`` (python-control)."""
-        A, B = _from_statespace(sys, discrete=False)
-        return cls(A, B)
 
 
 def _from_statespace(sys: Any, discrete: bool) -> tuple[FloatArray, FloatArray]:
