@@ -1,4 +1,4 @@
-"""Command-line program: ``adpkit list | run | reproduce | sweep``.
+"""Command-line program: ``adpkit list | run | reproduce | report | sweep``.
 
 A thin layer over :mod:`adpkit.experiments`; every number it prints comes from a run.
 """
@@ -72,7 +72,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from adpkit.experiments import registry
-    from adpkit.experiments._runner import run_experiment, summary_markdown, write_text_atomic
+    from adpkit.experiments._runner import (
+        metrics_payload,
+        run_experiment,
+        summary_markdown,
+        write_text_atomic,
+    )
 
     reg = registry()
     names = args.only or list(reg)
@@ -101,7 +106,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             f"[{i}/{len(names)}] {name} {status} ({rec.seconds:.1f}s)", file=sys.stderr, flush=True
         )
     summary = out / "summary.md"
-    write_text_atomic(summary, summary_markdown(records, failures))
+    write_text_atomic(summary, summary_markdown([metrics_payload(r) for r in records], failures))
     n_fail = sum(not r.passed for r in records) + len(failures)
     print(
         f"{len(records) + len(failures)} experiments in {time.perf_counter() - t_all:.1f}s, "
@@ -127,6 +132,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         log=lambda msg: print(msg, file=sys.stderr, flush=True),
     )
     print(f"sweep table: {table.resolve()}")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from adpkit.experiments._runner import load_completed_runs, summary_markdown, write_text_atomic
+
+    out = Path(args.out)
+    payloads = load_completed_runs(out)
+    if not payloads:
+        print(f"error: no complete run folders in {out}", file=sys.stderr)
+        return 2
+    summary = out / "summary.md"
+    write_text_atomic(summary, summary_markdown(payloads, {}))
+    print(f"{len(payloads)} runs; report: {summary.resolve()}")
     return 0
 
 
@@ -164,6 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--strict", action="store_true", help="exit 1 when a check fails")
     s.add_argument("--verbose", action="store_true", help="print tracebacks of failures")
     s.set_defaults(func=_cmd_reproduce)
+
+    s = sub.add_parser("report", help="rebuild summary.md from the complete run folders in --out")
+    s.add_argument("--out", default="results")
+    s.set_defaults(func=_cmd_report)
 
     s = sub.add_parser("sweep", help="run an experiment over a grid and seeds (resumable)")
     s.add_argument("name")

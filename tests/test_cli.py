@@ -167,3 +167,14 @@ def test_killed_process_never_leaves_a_complete_looking_folder(tmp_path):
     assert not (tmp_path / "exp").exists()
     partial = list(tmp_path.glob(".exp.partial-*"))
     assert partial and not is_complete_run(partial[0])
+
+
+def test_report_rebuilds_summary_from_complete_folders_only(toy, tmp_path, capsys):
+    assert cli.main(["run", "toy_experiment", "--quick", "--out", str(tmp_path)]) == 0
+    (tmp_path / ".other.partial-123").mkdir()  # a killed run: never reported
+    (tmp_path / "summary.md").unlink(missing_ok=True)
+    assert cli.main(["report", "--out", str(tmp_path)]) == 0
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| toy_experiment | n | 3 | 3 | ±0 | pass | closed form |" in summary
+    assert "other" not in summary
+    assert cli.main(["report", "--out", str(tmp_path / "empty")]) == 2

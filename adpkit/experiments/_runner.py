@@ -198,27 +198,39 @@ def write_text_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def summary_markdown(records: list[RunRecord], failures: dict[str, str]) -> str:
-    """The ``summary.md`` table: experiment, metric, value, reference, tolerance, pass/fail."""
+def summary_markdown(payloads: list[dict[str, Any]], failures: dict[str, str]) -> str:
+    """The ``summary.md`` table: experiment, metric, value, reference, tolerance, pass/fail.
+
+    ``payloads`` are :func:`metrics_payload` objects (the contents of metrics.json files).
+    """
     lines = [
         "# adpkit reproduction summary",
         "",
         "| experiment | metric | value | reference | tolerance | pass/fail | source |",
         "|---|---|---|---|---|---|---|",
     ]
-    for r in records:
-        if not r.checks:
-            lines.append(f"| {r.name} | (no checks) | | | | ran | |")
-        for c in r.checks:
+    for p in payloads:
+        if not p["checks"]:
+            lines.append(f"| {p['experiment']} | (no checks) | | | | ran | |")
+        for c in p["checks"]:
             lines.append(
-                f"| {r.name} | {c.metric} | {c.value:.6g} | {c.reference:.6g} | {c.tolerance} | "
-                f"{'pass' if c.passed else 'FAIL'} | {c.source} |"
+                f"| {p['experiment']} | {c['metric']} | {float(c['value']):.6g} | "
+                f"{float(c['reference']):.6g} | {c['tolerance']} | "
+                f"{'pass' if c['passed'] else 'FAIL'} | {c['source']} |"
             )
     for name, why in failures.items():
         lines.append(f"| {name} | (error) | | | | FAIL | {why} |")
-    notes = [(r.name, n) for r in records for n in r.result.notes]
+    notes = [(p["experiment"], n) for p in payloads for n in p["notes"]]
     if notes:
         lines += ["", "## Substitutions and unknowns", ""]
         lines += [f"- **{name}**: {n}" for name, n in notes]
-    lines += ["", "Run times: " + ", ".join(f"{r.name} {r.seconds:.1f}s" for r in records), ""]
+    times = ", ".join(f"{p['experiment']} {p['seconds']:.1f}s" for p in payloads)
+    lines += ["", f"Run times: {times}", ""]
     return "\n".join(lines)
+
+
+def load_completed_runs(out: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """metrics.json payloads of every complete run folder directly below ``out``, by name."""
+    root = Path(out)
+    folders = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+    return [json.loads((f / "metrics.json").read_text()) for f in folders if is_complete_run(f)]
