@@ -47,8 +47,10 @@ from __future__ import annotations
 
 import time
 import warnings
+from bisect import bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Literal
 
 import numpy as np
@@ -63,6 +65,7 @@ from adpkit._validation import (
     check_positive,
 )
 from adpkit.bases.base import Basis
+from adpkit.bases.polynomial import PolynomialBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import (
@@ -144,6 +147,7 @@ class FiniteHorizonResult:
     setup_seconds, solve_seconds : mesh matrices / tensor set-up, and the ODE integration
     converged : True (a failed integration raises)
     message : solver message
+    method : the ``solve_ivp`` method of the backward integration
     """
 
     t: FloatArray
@@ -161,6 +165,7 @@ class FiniteHorizonResult:
     message: str
     problem: _Problem = field(repr=False)
     dense: Any = field(repr=False)
+    method: str = "RK45"
 
     @property
     def t0(self) -> float:
@@ -193,6 +198,15 @@ class FiniteHorizonResult:
         return self.problem.cost.greedy_control(self.problem.system.g(x),
                                                 self.value_gradient(x, t))
 
+    @cached_property
+    def fast_feedback(self) -> FastFeedback:
+        """The precomputed evaluator of u(x, t) (built on first use): ``fast_feedback(x, t)``.
+
+        Same values as :meth:`control` to rounding, batched over x and t; see
+        :class:`FastFeedback`.
+        """
+        return FastFeedback(self)
+
     def disturbance(self, x: ArrayLike, t: float) -> FloatArray:
         """Worst disturbance d*(x, t) = 1/(2 gamma^2) k(x)^T dV/dx (HJI only), shape (..., q)."""
         if self.problem.gamma is None:
@@ -204,17 +218,25 @@ class FiniteHorizonResult:
         )
 
     def closed_loop_cost(
-        self, x0: ArrayLike, *, n_samples: int = 301, rtol: float = 1e-8, atol: float = 1e-10
+        self,
+        x0: ArrayLike,
+        *,
+        n_samples: int = 301,
+        rtol: float = 1e-8,
+        atol: float = 1e-10,
+        fast: bool = False,
     ) -> tuple[FloatArray, Any]:
         """Cost phi(x(tf)) + int Q + W dt of the NN feedback u(x, t) from x0 (n,) or (B, n).
 
         Integrated with :func:`adpkit.simulate.simulate_ct` (no disturbance). Returns the cost
-        (scalar or (B,)) and the :class:`~adpkit.simulate.Trajectory`.
+        (scalar or (B,)) and the :class:`~adpkit.simulate.Trajectory`. ``fast=True`` uses
+        :attr:`fast_feedback` (same feedback to rounding, cheaper) instead of :meth:`control`.
         """
         from adpkit.simulate import simulate_ct
 
         prob = self.problem
-        traj = simulate_ct(prob.system, self.control, x0, self.t_final, prob.cost,
+        policy = self.fast_feedback if fast else self.control
+        traj = simulate_ct(prob.system, policy, x0, self.t_final, prob.cost,
                            t0=self.t0, n_samples=n_samples, rtol=rtol, atol=atol)
         xf = traj.states[-1]
         phi = prob.terminal(xf.reshape(-1, xf.shape[-1])).reshape(xf.shape[:-1])
@@ -487,7 +509,7 @@ def solve_finite_horizon(
         hjb_residual_max=float("nan"), hjb_residual_rms=float("nan"),
         hjb_residual_relative=float("nan"), rhs=kind, n_rhs_evaluations=n_calls,
         setup_seconds=setup_s, solve_seconds=solve_s, converged=True,
-        message=str(sol.message), problem=prob, dense=sol.sol,
+        message=str(sol.message), problem=prob, dense=sol.sol, method=opts.method,
     )
     # HJB residual on held-out states (Halton points in the mesh box unless given)
     if validation_states is not None:
@@ -507,6 +529,190 @@ def solve_finite_horizon(
         object.__setattr__(result, "hjb_residual_relative", rms / qrms if qrms > 0 else rms)
     return result
 
+
+# ----------------------------------------------------------------------------- fast feedback
+#: polynomial degree (in t) of one step of each solve_ivp method's dense output
+_DENSE_DEGREE = {"RK23": 3, "RK45": 4, "DOP853": 7, "Radau": 3, "BDF": 5, "LSODA": 12}
+
+
+def _dense_segments(dense: Any, degree: int) -> tuple[FloatArray, FloatArray, float]:
+    """The ``solve_ivp`` dense output as piecewise polynomials in a local variable.
+
+    On step j (ascending breakpoints tb_j < tb_{j+1}) the interpolant is exactly a polynomial
+    of degree ``degree`` in t, so K = degree + 1 Chebyshev nodes determine it:
+    w(t) = sum_k c_jk s^k with s = (2 t - tb_j - tb_{j+1}) / (tb_{j+1} - tb_j) in [-1, 1].
+    Returns tb (S+1,), coefficients (S, K, L) and the largest relative disagreement with the
+    dense output at points between the nodes (rounding level when ``degree`` is right).
+    """
+    ts = np.asarray(dense.ts, dtype=float)
+    interps = list(dense.interpolants)
+    if ts[-1] < ts[0]:  # backward integration: store ascending
+        ts, interps = ts[::-1].copy(), interps[::-1]
+    K = degree + 1
+    nodes = np.cos(np.pi * (2 * np.arange(K) + 1) / (2 * K))
+    Vinv = np.linalg.inv(nodes[:, None] ** np.arange(K))
+    check = np.linspace(-0.95, 0.95, 4)
+    Vchk = check[:, None] ** np.arange(K)
+    coef = np.empty((len(interps), K, np.asarray(dense(ts[0])).shape[0]))
+    worst, scale = 0.0, 0.0
+    for j, itp in enumerate(interps):
+        mid, half = 0.5 * (ts[j] + ts[j + 1]), 0.5 * (ts[j + 1] - ts[j])
+        coef[j] = Vinv @ np.asarray(itp(mid + half * nodes)).T
+        ref = np.asarray(itp(mid + half * check)).T
+        worst = max(worst, float(np.max(np.abs(Vchk @ coef[j] - ref))))
+        scale = max(scale, float(np.max(np.abs(ref))))
+    return ts, coef, worst / scale if scale > 0 else worst
+
+
+class FastFeedback:
+    r"""Cheap evaluation of w(t), dV/dx and the feedback u(x, t) of a :class:`FiniteHorizonResult`.
+
+    u(x, t) = -1/2 R^{-1} g(x)^T grad(sigma)(x)^T w(t) (eq. 14), or
+    u = -A tanh(R^{-1} g^T dV/dx / (2A)) (eq. 23), evaluated without the generic path:
+
+    - w(t): the ``solve_ivp`` dense output re-expressed, step by step, as polynomials in a
+      local time s in [-1, 1] (exact: each step of the dense output is a polynomial of known
+      degree; see :func:`_dense_segments`); one segment look-up and a power vector in s.
+    - dV/dx for a :class:`~adpkit.bases.PolynomialBasis` sigma_l = x^{E_l}:
+      d(w^T sigma)/dx_i = sum_l w_l E_li x^{E_l - e_i}, a fixed linear map from w to the
+      coefficients of the M distinct monomials x^{D_k} of the gradient. It is folded into the
+      time polynomials, so grad V(x, t) = sum_k s^k G_jk m(x) with m(x) = [x^{D_k}] and
+      G_jk (n, M) precomputed per step. Other bases use the interpolated w with
+      ``basis.jacobian``.
+
+    Agrees with :meth:`FiniteHorizonResult.control` to rounding. ``__call__`` takes x (n,) or a
+    batch (..., n) and a scalar t or times broadcastable to x.shape[:-1].
+    """
+
+    def __init__(self, result: FiniteHorizonResult) -> None:
+        prob = result.problem
+        self.n_states = int(prob.system.n_states)
+        self.t0, self.t_final = result.t0, result.t_final
+        self._system, self._cost = prob.system, prob.cost
+        method = getattr(result, "method", "RK45")
+        tb, coef, fit_err = _dense_segments(result.dense, _DENSE_DEGREE.get(method, 12))
+        #: largest relative difference of the piecewise polynomials from the dense output
+        self.interpolation_error = fit_err
+        self._tb = tb
+        self._tb_list = tb.tolist()
+        self._mid = 0.5 * (tb[1:] + tb[:-1])
+        self._inv_half = 2.0 / (tb[1:] - tb[:-1])
+        self._mid_list, self._ih_list = self._mid.tolist(), self._inv_half.tolist()
+        self._S = coef.shape[0]
+        self._K = coef.shape[1]
+        self._kpow = np.arange(self._K, dtype=float)
+        self._wcoef = coef  # (S, K, L)
+        basis = prob.basis
+        n = self.n_states
+        self.polynomial = False
+        if isinstance(basis, PolynomialBasis):
+            E = np.asarray(basis.exponents, dtype=np.int64)  # (L, n)
+            rows: dict[tuple[int, ...], int] = {}
+            entries = []  # (i, k, l, E_li)
+            for l_, e in enumerate(E):
+                for i in range(n):
+                    if e[i] > 0:
+                        d = e.copy()
+                        d[i] -= 1
+                        k = rows.setdefault(tuple(int(v) for v in d), len(rows))
+                        entries.append((i, k, l_, float(e[i])))
+            D = np.array(list(rows), dtype=np.int64).reshape(len(rows), n)
+            G = np.zeros((n, len(rows), E.shape[0]))  # dV/dx_i = sum_k (G_i w)_k x^{D_k}
+            for i, k, l_, c in entries:
+                G[i, k, l_] += c
+            self.gradient_exponents = D
+            self._D = D
+            self._maxp = int(D.max()) if D.size else 0
+            self._cols = np.arange(n)
+            # per step: (S, K, n, M), the time polynomial of the gradient coefficients
+            self._gcoef = np.einsum("skl,iml->skim", coef, G)
+            self._gcoef_flat = self._gcoef.reshape(self._S, self._K, n * len(rows))
+            # single-state path: flat indices of x_i^{D_ki} in the (n, maxp + 1) power table
+            self._prange = np.arange(self._maxp + 1, dtype=float)
+            self._flat = (np.arange(n) * (self._maxp + 1) + D).astype(np.intp)  # (M, n)
+            self.polynomial = True
+        self._basis = basis
+        if isinstance(prob.cost, TanhSaturatedCost):
+            self._sat = True
+            self._a = np.asarray(prob.cost.bounds, dtype=float)
+            self._scale = prob.cost.r * 2 * self._a
+        else:
+            self._sat = False
+            self._RinvT = np.linalg.inv(np.asarray(prob.cost.R, dtype=float)).T
+            self._Mu = -0.5 * self._RinvT  # u = (g^T p)^T (-1/2 R^{-1})^T, eq. (14)
+
+    # -- time
+    def _segment(self, t: FloatArray) -> tuple[np.ndarray, FloatArray]:
+        t = np.clip(t, self.t0, self.t_final)
+        seg = np.clip(np.searchsorted(self._tb, t, side="right") - 1, 0, self._S - 1)
+        return seg, (t - self._mid[seg]) * self._inv_half[seg]
+
+    def _segment1(self, t: float) -> tuple[int, float]:
+        tc = min(max(float(t), self.t0), self.t_final)
+        j = min(max(bisect_right(self._tb_list, tc) - 1, 0), self._S - 1)
+        return j, (tc - self._mid_list[j]) * self._ih_list[j]
+
+    def weights(self, t: ArrayLike) -> FloatArray:
+        """w(t), (L,) for a scalar t or (..., L) for times (...); t clipped to [t0, tf]."""
+        tt = np.asarray(t, dtype=float)
+        seg, s = self._segment(tt)
+        sp = s[..., None] ** self._kpow  # (..., K)
+        return np.einsum("...k,...kl->...l", sp, self._wcoef[seg])
+
+    def monomials(self, x: FloatArray) -> FloatArray:
+        """m(x) = [x^{D_k}]_k, the monomials of the gradient (polynomial bases), (..., M)."""
+        pw = x[..., :, None] ** np.arange(self._maxp + 1)
+        return np.prod(pw[..., self._cols, self._D], axis=-1)
+
+    def value_gradient(self, x: ArrayLike, t: ArrayLike) -> FloatArray:
+        """dV/dx = grad(sigma)(x)^T w(t), shape (..., n)."""
+        x = np.asarray(x, dtype=float)
+        if x.shape[-1:] != (self.n_states,):
+            raise ShapeError(f"x must have shape (..., {self.n_states}), got {x.shape}")
+        tt = np.asarray(t, dtype=float)
+        if tt.ndim > 0:  # times per state: broadcast x and t together
+            shape = np.broadcast_shapes(tt.shape, x.shape[:-1])
+            x, tt = np.broadcast_to(x, shape + x.shape[-1:]), np.broadcast_to(tt, shape)
+        if not self.polynomial:
+            return np.einsum("...ln,...l->...n", self._basis.jacobian(x), self.weights(tt))
+        m = self.monomials(x)
+        if tt.ndim == 0:
+            j, s = self._segment1(float(tt))
+            G = (s ** self._kpow) @ self._gcoef_flat[j]  # (n M,)
+            return G.reshape(self.n_states, -1) @ m.T if x.ndim == 1 else (
+                m @ G.reshape(self.n_states, -1).T)
+        seg, s = self._segment(tt)
+        sp = s[..., None] ** self._kpow
+        return np.einsum("...k,...kim,...m->...i", sp, self._gcoef[seg], m)
+
+    def __call__(self, x: ArrayLike, t: ArrayLike) -> FloatArray:
+        """u(x, t), shape (..., m)."""
+        x = np.asarray(x, dtype=float)
+        tt = np.asarray(t, dtype=float)
+        if x.shape == (self.n_states,) and tt.ndim == 0 and self.polynomial:
+            return self._control1(x, float(tt))
+        if tt.ndim > 0:
+            x = np.broadcast_to(x, np.broadcast_shapes(tt.shape, x.shape[:-1]) + x.shape[-1:])
+        p = self.value_gradient(x, tt)
+        g = self._system.g(x)
+        if x.ndim == 1:
+            gTp = p @ g
+        else:
+            gTp = np.einsum("...nm,...n->...m", g, p)
+        if self._sat:
+            return -self._a * np.tanh(gTp / self._scale)
+        return -0.5 * (gTp @ self._RinvT)
+
+
+    def _control1(self, x: FloatArray, t: float) -> FloatArray:
+        """One state (n,), one time: the same arithmetic with the fewest numpy calls."""
+        j, s = self._segment1(t)
+        m = (x[:, None] ** self._prange).take(self._flat).prod(axis=1)  # m(x), (M,)
+        p = (s ** self._kpow) @ (self._gcoef[j] @ m)  # dV/dx, (n,)
+        gTp = p @ self._system.g(x)
+        if self._sat:
+            return -self._a * np.tanh(gTp / self._scale)
+        return gTp @ self._Mu
 
 def hji_hamiltonian(
     system: ContinuousTimeSystem,

@@ -249,3 +249,61 @@ def test_random_mesh_deterministic():
     b = random_mesh(-1, 1, 20, np.random.default_rng(3), 3)
     np.testing.assert_array_equal(a, b)
     assert a.shape == (20, 3) and np.all(np.abs(a) <= 1)
+
+
+# ----------------------------------------------------------------------------- fast feedback
+@pytest.mark.parametrize("method", ["RK45", "DOP853", "LSODA"])
+@pytest.mark.parametrize("bounded", [False, True])
+def test_fast_feedback_equals_control(method, bounded, rng):
+    Q, R = np.eye(3), np.diag([1.0, 2.0])
+    cost = TanhSaturatedCost(Q, R, [1.0, 2.0]) if bounded else QuadraticCost(Q, R)
+    res = solve_finite_horizon(_Chained(), cost, CHAINED_BASIS, grid_mesh(-0.6, 0.6, 7, 3), 3.0,
+                               options=FiniteHorizonOptions(method=method, n_validation=0))
+    ff = res.fast_feedback
+    assert ff.polynomial and ff is res.fast_feedback  # built once
+    # the piecewise polynomials reproduce the dense output (LSODA: order-12 fit, 1e-12)
+    tol = 1e-12 if method == "LSODA" else 1e-13
+    assert ff.interpolation_error < tol
+    X = rng.uniform(-1.0, 1.0, size=(60, 3))
+    T = rng.uniform(-0.2, 3.2, size=60)  # outside [t0, tf]: clipped, as control() does
+    T[:3] = [0.0, 3.0, float(res.dense.ts[5])]  # the ends and a step boundary of the solver
+    ref = np.stack([res.control(x, t) for x, t in zip(X, T, strict=True)])
+    scale = np.abs(ref).max()
+    single = np.stack([ff(x, t) for x, t in zip(X, T, strict=True)])
+    np.testing.assert_allclose(single, ref, rtol=0, atol=tol * 10 * scale)
+    np.testing.assert_allclose(ff(X, T), ref, rtol=0, atol=tol * 10 * scale)  # per-state times
+    np.testing.assert_allclose(ff(X.reshape(6, 10, 3), 1.7), res.control(X, 1.7).reshape(6, 10, 2),
+                               rtol=0, atol=tol * 10 * scale)  # batch, shared time
+    np.testing.assert_allclose(ff.weights(T[:5]), np.stack([res.weights_at(t) for t in T[:5]]),
+                               rtol=0, atol=tol * 10 * np.abs(res.weights).max())
+    np.testing.assert_allclose(ff.value_gradient(X, 0.4), res.value_gradient(X, 0.4), rtol=0,
+                               atol=tol * 10 * np.abs(res.value_gradient(X, 0.4)).max())
+    if bounded:
+        assert np.all(np.abs(ff(X * 50, 0.0)) <= [1.0, 2.0])
+    with pytest.raises(ShapeError):
+        ff(np.zeros(2), 0.0)
+
+
+def test_fast_feedback_generic_basis_and_closed_loop(rng):
+    # a non-polynomial basis takes the interpolated w(t) with basis.jacobian
+    from adpkit.bases import GaussianRBFBasis
+
+    system = ContinuousLinearSystem(A_S104, B_S104)
+    cost = QuadraticCost(np.eye(2), np.eye(2))
+    basis = GaussianRBFBasis.grid([-1, -1], [1, 1], 4)
+    res = solve_finite_horizon(system, cost, basis, grid_mesh(-1, 1, 9, 2), 0.5,
+                               options=FiniteHorizonOptions(n_validation=0))
+    ff = res.fast_feedback
+    assert not ff.polynomial
+    X = rng.uniform(-1, 1, size=(20, 2))
+    ref = np.stack([res.control(x, 0.3) for x in X])
+    np.testing.assert_allclose(ff(X, 0.3), ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+    np.testing.assert_allclose(ff(X[0], 0.3), ref[0], rtol=0, atol=1e-13 * np.abs(ref).max())
+    # the closed-loop cost does not depend on which evaluator the simulation calls
+    chained = solve_finite_horizon(_Chained(), QuadraticCost(np.eye(3), np.eye(2)), CHAINED_BASIS,
+                                   grid_mesh(-0.6, 0.6, 7, 3), 3.0,
+                                   options=FiniteHorizonOptions(n_validation=0))
+    X0 = rng.uniform(-0.5, 0.5, size=(4, 3))
+    J_fast, _ = chained.closed_loop_cost(X0, fast=True)
+    J_slow, _ = chained.closed_loop_cost(X0)
+    np.testing.assert_allclose(J_fast, J_slow, rtol=1e-9)
