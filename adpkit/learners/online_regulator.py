@@ -46,6 +46,7 @@ All arrays carry leading batch axes, so B independent learners run in one vector
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -56,7 +57,7 @@ from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_last_axis, check_option, check_positive
 from adpkit.bases.base import Basis
 from adpkit.costs.quadratic import QuadraticCost
-from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
+from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError, missing_dependency
 from adpkit.systems.base import DiscreteTimeSystem
 
 GFunction = Callable[[FloatArray], FloatArray]
@@ -86,6 +87,11 @@ class OnlineRegulatorOptions:
     noise_std : standard deviation of the probing noise added to u
     state_bound : a run stops with DivergenceError when max |x| exceeds it
     weight_bound : ... or when max |W_c|, |W_A| exceeds it
+    backend : "numpy" (default; batched numpy, one vectorized update per step) or "numba"
+        (optional extra ``fast``; :meth:`OnlineRegulator.run` only, for a
+        :class:`~adpkit.DiscreteLinearSystem` with the default g, polynomial bases, a quadratic
+        cost and solver "lstsq"): each learner's whole run in one compiled loop, learners in
+        parallel threads; the same operations, so the same numbers to rounding
     on_divergence : what a learner that crosses a bound (or goes non-finite) does: "raise"
         (default) stops the whole run with :class:`DivergenceError`; "freeze" stops updating
         that learner only (its state stays at the last good step), records the step and the
@@ -105,8 +111,10 @@ class OnlineRegulatorOptions:
     state_bound: float = 1e6
     weight_bound: float = 1e8
     on_divergence: Literal["raise", "freeze"] = "raise"
+    backend: Literal["numpy", "numba"] = "numpy"
 
     def __post_init__(self) -> None:
+        check_option("backend", self.backend, ("numpy", "numba"))
         check_option("excitation", self.excitation, _EXCITATIONS)
         check_option("on_divergence", self.on_divergence, ("raise", "freeze"))
         check_option("solver", self.solver, _SOLVERS)
@@ -267,6 +275,7 @@ class OnlineRegulator:
         self.system, self.cost = system, cost
         self.phi, self.sigma = critic_basis, actor_basis
         self.g = system.g if g is None else g
+        self._default_g = g is None
         self.options = OnlineRegulatorOptions() if options is None else options
         L = critic_basis.n_features
         j = L if self.options.j is None else int(self.options.j)
@@ -549,6 +558,8 @@ class OnlineRegulator:
         state = self.init(x0, W_c0, W_A0)
         batch = state.x.shape[:-1]
         noise, resets = self._batch_excitation(T, rng, batch)
+        if self.options.backend == "numba":
+            return self._run_numba(state, T, noise, resets, record)
         Xs = np.empty((T + 1,) + state.x.shape) if record else None
         Us = np.empty((T,) + batch + (self.m,)) if record else None
         Wc = np.empty((T + 1,) + state.W_c.shape) if record else None
@@ -565,6 +576,87 @@ class OnlineRegulator:
                 Wc[k + 1], WA[k + 1] = state.W_c, state.W_A  # type: ignore[index]
         return OnlineRegulatorResult(state.W_c, state.W_A, Xs, Us, Wc, WA, state,
                                      state.diverged, state.diverged_step, state.diagnostics)
+
+    def _run_numba(
+        self, state: OnlineRegulatorState, T: int, noise: FloatArray | None,
+        resets: FloatArray | None, record: bool,
+    ) -> OnlineRegulatorResult:
+        """:meth:`run` through the compiled per-learner loop (``backend="numba"``)."""
+        from adpkit.bases.polynomial import PolynomialBasis
+        from adpkit.systems.linear import DiscreteLinearSystem
+
+        opt = self.options
+        fits = (isinstance(self.system, DiscreteLinearSystem) and self._default_g
+                and isinstance(self.phi, PolynomialBasis)
+                and isinstance(self.sigma, PolynomialBasis)
+                and type(self.cost) is QuadraticCost and opt.solver == "lstsq")
+        if not fits:
+            raise InvalidParameterError(
+                "backend='numba' supports a DiscreteLinearSystem with the default g, "
+                "PolynomialBasis critic and actor, a QuadraticCost and solver='lstsq'; got "
+                f"{type(self.system).__name__}, {type(self.phi).__name__}, "
+                f"{type(self.sigma).__name__}, {type(self.cost).__name__}, solver="
+                f"{opt.solver!r}, default g: {self._default_g}; use backend='numpy'")
+        kernel = _numba_kernel()
+        batch = state.x.shape[:-1]
+        B = int(np.prod(batch)) if batch else 1
+        n, m, L, La, j = self.n, self.m, self.L, self.La, self.j
+        nz = np.zeros((0, B, m)) if noise is None else np.ascontiguousarray(
+            noise.reshape(T, B, m))
+        rs = np.zeros((0, B, n)) if resets is None else np.ascontiguousarray(
+            resets.reshape(resets.shape[0], B, n))
+        Tr = T if record else 0
+        Xs = np.empty((Tr + 1, B, n))
+        Us = np.empty((Tr, B, m))
+        Wch = np.empty((Tr + 1, B, L))
+        WAh = np.empty((Tr + 1, B, La, m))
+        xf, Wcf, WAf = np.empty((B, n)), np.empty((B, L)), np.empty((B, La, m))
+        Xf, Yf, Ef = np.empty((B, L, j)), np.empty((B, j)), np.empty((B, j))
+        step, what, val = np.full(B, -1), np.zeros(B, np.int64), np.zeros(B)
+        filled = np.zeros(B, np.int64)
+        R = np.asarray(self.cost.R, float)
+        kernel(np.asarray(self.system.A, float), np.asarray(self.system.B, float),
+               np.asarray(self.cost.Q, float), R, np.linalg.inv(R),
+               self.phi.exponents, self.sigma.exponents,
+               state.x.reshape(B, n).copy(), state.W_c.reshape(B, L).copy(),
+               state.W_A.reshape(B, La, m).copy(), nz, rs, int(opt.reset_every),
+               float(opt.alpha_c), float(opt.alpha_a), float(opt.rcond),
+               float(opt.state_bound), float(opt.weight_bound), j, T, record,
+               Xs, Us, Wch, WAh, xf, Wcf, WAf, Xf, Yf, Ef, step, what, val, filled)
+        names = {1: ("state", opt.state_bound), 2: ("critic weights", opt.weight_bound),
+                 3: ("actor weights", opt.weight_bound)}
+        bad = np.flatnonzero(step > 0)
+        bad = bad[np.argsort(step[bad], kind="stable")]
+        if bad.size and opt.on_divergence == "raise":
+            b = int(bad[0])
+            what_b, bound = names[int(what[b])]
+            raise DivergenceError(
+                f"online regulator diverged at step {int(step[b])}: max |{what_b}| = "
+                f"{val[b]:.3g} exceeds {bound:g} (or is not finite); check that the initial "
+                "actor is stabilizing, j >= L and the excitation (seed-spec III notes 1-2), "
+                "or lower alpha_a")
+        diagnostics = []
+        for b in bad:
+            what_b, bound = names[int(what[b])]
+            idx = tuple(int(v) for v in np.unravel_index(int(b), batch)) if batch else ()
+            diagnostics.append(
+                f"learner {idx} diverged at step {int(step[b])}: max |{what_b}| = "
+                f"{val[b]:.3g} exceeds {bound:g} (or is not finite); frozen at step "
+                f"{int(step[b]) - 1}")
+        n_filled = min(T, j)
+        final = OnlineRegulatorState(
+            T, xf.reshape(state.x.shape), Wcf.reshape(state.W_c.shape),
+            WAf.reshape(state.W_A.shape), Xf.reshape(state.X.shape), Yf.reshape(state.Y.shape),
+            Ef.reshape(state.E_c.shape), n_filled, max(T - j + 1, 0),
+            (step > 0).reshape(batch), step.reshape(batch), tuple(diagnostics))
+        if not record:
+            return OnlineRegulatorResult(final.W_c, final.W_A, None, None, None, None, final,
+                                         final.diverged, final.diverged_step, final.diagnostics)
+        return OnlineRegulatorResult(
+            final.W_c, final.W_A, Xs.reshape((T + 1,) + state.x.shape),
+            Us.reshape((T,) + batch + (m,)), Wch.reshape((T + 1,) + state.W_c.shape),
+            WAh.reshape((T + 1,) + state.W_A.shape), final, final.diverged,
+            final.diverged_step, final.diagnostics)
 
     def _batch_excitation(
         self, T: int, rng: np.random.Generator | Sequence[np.random.Generator],
@@ -656,3 +748,206 @@ def initial_actor_weights(gains: ArrayLike, n_features: int) -> FloatArray:
     W = np.zeros((int(n_features), 1))
     W[: k.size, 0] = k
     return W
+
+
+# --------------------------------------------------------------------------- numba backend
+@functools.lru_cache(maxsize=1)
+def _numba_kernel() -> Callable[..., None]:
+    """Compile the fused per-learner run of (23)-(31) (linear plant, polynomial bases).
+
+    Every learner runs its whole trajectory in one compiled loop (learners in parallel with
+    ``prange``), with the same operations as :meth:`OnlineRegulator.update`: the critic (26)
+    is the same SVD pseudo-inverse (LAPACK gesdd, singular values <= rcond * s_max dropped).
+    """
+    try:
+        import numba
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise missing_dependency("numba", "fast") from exc
+
+    @numba.njit(cache=False, fastmath=False)
+    def monomials(x, E, pw, out):  # type: ignore[no-untyped-def]
+        n = x.shape[0]
+        for i in range(n):
+            pw[i, 0] = 1.0
+            for p in range(1, pw.shape[1]):
+                pw[i, p] = pw[i, p - 1] * x[i]
+        for l_ in range(E.shape[0]):
+            v = 1.0
+            for i in range(n):
+                v *= pw[i, E[l_, i]]
+            out[l_] = v
+
+    @numba.njit(cache=False, parallel=True, fastmath=False)
+    def kernel(A, Bm, Q, R, Rinv, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_every,
+               alpha_c, alpha_a, rcond, state_bound, weight_bound, j, T, record,
+               Xs, Us, Wch, WAh, xf, Wcf, WAf, Xf, Yf, Ef, div_step, div_what, div_val,
+               n_filled_out):  # type: ignore[no-untyped-def]
+        nb, n = x0.shape
+        m = Bm.shape[1]
+        L, La = Ephi.shape[0], Esig.shape[0]
+        maxp = max(Ephi.max(), Esig.max()) + 1
+        for b in numba.prange(nb):
+            x = x0[b].copy()
+            Wc = Wc0[b].copy()
+            WA = WA0[b].copy()
+            X = np.zeros((L, j))
+            Y = np.zeros(j)
+            Xp = np.zeros((L, j))
+            Yp = np.zeros(j)
+            Ec = np.zeros(j)
+            pw = np.empty((n, maxp))
+            s = np.empty(La)
+            ph = np.empty(L)
+            phn = np.empty(L)
+            u = np.empty(m)
+            xn = np.empty(n)
+            dV = np.empty(n)
+            rhs = np.empty(j)
+            filled = 0
+            if record:
+                Xs[0, b] = x
+                Wch[0, b] = Wc
+                WAh[0, b] = WA
+            for k in range(T):
+                monomials(x, Esig, pw, s)
+                for q in range(m):
+                    acc = 0.0
+                    for l_ in range(La):
+                        acc += s[l_] * WA[l_, q]
+                    if noise.shape[0] > 0:
+                        acc += noise[k, b, q]
+                    u[q] = acc
+                big = 0.0
+                for i in range(n):
+                    acc = 0.0
+                    for p in range(n):
+                        acc += A[i, p] * x[p]
+                    for q in range(m):
+                        acc += Bm[i, q] * u[q]
+                    xn[i] = acc
+                    if abs(acc) > big or acc != acc:
+                        big = abs(acc)
+                if not (big <= state_bound):  # also catches NaN
+                    div_step[b], div_what[b], div_val[b] = k + 1, 1, big
+                    break
+                r = 0.0
+                for i in range(n):
+                    for p in range(n):
+                        r += x[i] * Q[i, p] * x[p]
+                for q in range(m):
+                    for p in range(m):
+                        r += u[q] * R[q, p] * u[p]
+                monomials(x, Ephi, pw, ph)
+                monomials(xn, Ephi, pw, phn)
+                for c in range(j):  # step-k buffers, restored if the weights diverge
+                    Yp[c] = Y[c]
+                    for l_ in range(L):
+                        Xp[l_, c] = X[l_, c]
+                # (24): shift the buffers, newest transition in column 0
+                for c in range(j - 1, 0, -1):
+                    Y[c] = Y[c - 1]
+                    for l_ in range(L):
+                        X[l_, c] = X[l_, c - 1]
+                Y[0] = r
+                for l_ in range(L):
+                    X[l_, 0] = phn[l_] - ph[l_]
+                filled = min(filled + 1, j)
+                WAn = WA
+                Wcn = Wc
+                if filled == j:
+                    # (26): W = pinv(X^T) (alpha_c E_c - Y), SVD with relative cutoff rcond
+                    for c in range(j):
+                        rhs[c] = alpha_c * Ec[c] - Y[c]
+                    U_, sv, Vh = np.linalg.svd(X.T.copy())
+                    cut = rcond * sv[0]
+                    Wcn = np.zeros(L)
+                    for t in range(sv.shape[0]):
+                        if sv[t] > cut:
+                            coef = 0.0
+                            for c in range(j):
+                                coef += U_[c, t] * rhs[c]
+                            coef /= sv[t]
+                            for l_ in range(L):
+                                Wcn[l_] += Vh[t, l_] * coef
+                    # (30)-(31) at k+1 with x_k, x_{k+1}, W_{c,k+1}; g = B
+                    for i in range(n):
+                        dV[i] = 0.0
+                    for l_ in range(L):  # grad phi(x_{k+1})^T W_c
+                        for i in range(n):
+                            e = Ephi[l_, i]
+                            if e == 0:
+                                continue
+                            v = e * Wcn[l_]
+                            for p in range(n):
+                                v *= pw[p, Ephi[l_, p] - 1] if p == i else pw[p, Ephi[l_, p]]
+                            dV[i] += v
+                    ss = 1.0
+                    for l_ in range(La):
+                        ss += s[l_] * s[l_]
+                    WAn = WA.copy()
+                    for q in range(m):
+                        gdv = 0.0
+                        uh = 0.0
+                        for l_ in range(La):
+                            uh += s[l_] * WA[l_, q]
+                        ea = uh
+                        for p in range(m):
+                            gdv = 0.0
+                            for i in range(n):
+                                gdv += Bm[i, p] * dV[i]
+                            ea += 0.5 * Rinv[q, p] * gdv
+                        for l_ in range(La):
+                            WAn[l_, q] = WA[l_, q] - alpha_a * s[l_] * ea / ss
+                    bc = 0.0
+                    for l_ in range(L):
+                        if abs(Wcn[l_]) > bc or Wcn[l_] != Wcn[l_]:
+                            bc = abs(Wcn[l_])
+                    if not (bc <= weight_bound):
+                        div_step[b], div_what[b], div_val[b] = k + 1, 2, bc
+                        X[:, :] = Xp
+                        Y[:] = Yp
+                        break
+                    ba = 0.0
+                    for l_ in range(La):
+                        for q in range(m):
+                            if abs(WAn[l_, q]) > ba or WAn[l_, q] != WAn[l_, q]:
+                                ba = abs(WAn[l_, q])
+                    if not (ba <= weight_bound):
+                        div_step[b], div_what[b], div_val[b] = k + 1, 3, ba
+                        X[:, :] = Xp
+                        Y[:] = Yp
+                        break
+                Wc = Wcn
+                WA = WAn
+                for c in range(j):  # E_{c,k+1} (25)
+                    acc = Y[c]
+                    for l_ in range(L):
+                        acc += Wc[l_] * X[l_, c]
+                    Ec[c] = acc
+                if resets.shape[0] > 0 and (k + 1) % reset_every == 0:
+                    for i in range(n):
+                        x[i] = resets[(k + 1) // reset_every - 1, b, i]
+                else:
+                    for i in range(n):
+                        x[i] = xn[i]
+                if record:
+                    Xs[k + 1, b] = x
+                    Us[k, b] = u
+                    Wch[k + 1, b] = Wc
+                    WAh[k + 1, b] = WA
+            if record and div_step[b] > 0:  # frozen: hold the last good values, no input
+                for kk in range(div_step[b], T + 1):
+                    Xs[kk, b] = x
+                    Wch[kk, b] = Wc
+                    WAh[kk, b] = WA
+                for kk in range(div_step[b] - 1, T):
+                    Us[kk, b] = np.nan
+            xf[b] = x
+            Wcf[b] = Wc
+            WAf[b] = WA
+            Xf[b] = X
+            Yf[b] = Y
+            Ef[b] = Ec
+            n_filled_out[b] = filled
+
+    return kernel

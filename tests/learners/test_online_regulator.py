@@ -257,3 +257,39 @@ def test_freeze_stops_only_the_diverging_learner():
 def test_on_divergence_option_is_checked():
     with pytest.raises(UnknownOptionError, match="on_divergence"):
         OnlineRegulatorOptions(on_divergence="ignore")  # type: ignore[arg-type]
+
+
+def test_numba_backend_gives_the_same_numbers():
+    pytest.importorskip("numba")
+    seeds = [20, 21, 22]
+    x0 = np.array([[0.3, -0.2], [0.8, 0.9], [-0.6, 0.4]])
+    W_A0 = np.stack([WA0, initial_actor_weights([-3.0, -3.0], 12), WA0])  # learner 1 diverges
+    runs = {}
+    for backend in ("numpy", "numba"):
+        reg = example1_learner(OnlineRegulatorOptions(on_divergence="freeze", backend=backend))
+        runs[backend] = reg.run(x0, 300, [np.random.default_rng(s) for s in seeds], W_A0=W_A0)
+    a, b = runs["numpy"], runs["numba"]
+    np.testing.assert_array_equal(a.diverged, b.diverged)
+    np.testing.assert_array_equal(a.diverged_step, b.diverged_step)
+    assert a.diagnostics == b.diagnostics
+    # same operations; the compiled polynomial powers and SVD round differently, and X_k has
+    # cond up to ~1e15, so transient high-order critic weights agree to ~1e-8 (as batched vs
+    # single in test_batched_equals_single_learners), everything else to ~1e-10
+    np.testing.assert_allclose(b.W_c_hist, a.W_c_hist, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(b.W_c, a.W_c, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.W_A_hist, a.W_A_hist, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b.inputs, a.inputs, rtol=0, atol=1e-10)  # NaN where frozen
+    np.testing.assert_allclose(b.final_state.E_c, a.final_state.E_c, rtol=0, atol=1e-8)
+    # Tier B1/B2 through the compiled path, and "raise" still raises there
+    reg = example1_learner(OnlineRegulatorOptions(backend="numba"))
+    rngs = [np.random.default_rng(s) for s in (0, 1, 2)]
+    x0 = np.stack([r.uniform(-1, 1, 2) for r in rngs])
+    _check_b1_b2(reg.run(x0, 3000, rngs, W_A0=WA0, record=False))
+    with pytest.raises(DivergenceError, match="diverged at step"):
+        reg.run(x0[:2], 300, [np.random.default_rng(0), np.random.default_rng(1)],
+                W_A0=initial_actor_weights([-3.0, -3.0], 12))
+    # a setup the kernel does not cover is refused with a clear message
+    with pytest.raises(InvalidParameterError, match="backend='numba' supports"):
+        example1_learner(OnlineRegulatorOptions(backend="numba"), g=SYS.g).run(
+            [0.1, 0.2], 10, np.random.default_rng(0), W_A0=WA0)
