@@ -5,6 +5,9 @@ the non-quadratic W(u) of eq. (22) and the saturated feedback u = -A tanh(R^{-1}
 of eq. (23), so the inputs never leave their bounds. Figs. 18-20 (weights, states, controls).
 tf, x0, Q, R, phi and the mesh are UNKNOWN (see the unconstrained experiment for the defaults);
 the NN feedback is compared with the CasADi NLP optimum under the same W(u) and bounds.
+As there, the gap comes from the basis (eq. 21 lacks x1 x2 x3): over 200 states in
+[-0.5, 0.5]^3 the paper's basis is 1.1 % (median) and 6.6 % (max) above the NLP, eq. (21) plus
+x1 x2 x3 (reported alongside, ``compare_extended``) at most 0.042 %.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from adpkit.experiments.base import Check, Experiment, Result, register
-from adpkit.experiments.cheng2007_chained import plot_chained, run_chained
+from adpkit.experiments.cheng2007_chained import BasisName, gap_checks, plot_chained, run_chained
 
 BOUNDS = (1.0, 2.0)  # S1-09b, DECODED
 
@@ -29,13 +32,17 @@ class Config:
     q: float = 1.0
     r: float = 1.0
     terminal_weight: float = 0.0
-    mesh_half_width: float = 0.6
+    mesh_half_width: float = 0.5
     mesh_per_axis: int = 9
+    basis: BasisName = "paper"
+    compare_extended: bool = True
     escape_horizon: float = 30.0
     n_initial_states: int = 10
     x0_half_width: float = 0.5
     nlp_intervals: int = 60
     max_gap_pct: float = 10.0
+    max_gap_pct_extended: float = 0.5
+    median_gap_pct: float = 2.0
     u1_bound: float = BOUNDS[0]
     u2_bound: float = BOUNDS[1]
 
@@ -60,15 +67,7 @@ def checks(config: Config) -> list[Check]:
         Check("hjb_residual_relative", 0.0, 1.0, "le",
               source="S1-09 residual on held-out states, relative to rms Q(x)"),
     ]
-    try:
-        import casadi  # noqa: F401
-    except ImportError:
-        return out
-    return out + [
-        Check("nlp_gap_pct_min", -0.5, 0.0, "ge", source="NLP optimum (0.5% transcription slack)"),
-        Check("nlp_gap_pct_max", config.max_gap_pct, 0.0, "le",
-              source="measured: degree-2/4 basis, stated tolerance max_gap_pct"),
-    ]
+    return out + gap_checks(config)
 
 
 EXPERIMENT = register(Experiment(
