@@ -2,8 +2,10 @@
 
 (1) solve time of the chained system (21 weights, tf = 3) for 9^3, 15^3, 21^3 meshes, with the
     precomputed-tensor and the per-point right-hand side (set-up and ODE solve separately);
-(2) closed-loop cost of the NN feedback vs the CasADi/IPOPT NLP optimum from 20 initial states,
-    and the time of one feedback evaluation vs one NLP solve;
+(2) closed-loop cost of the NN feedback vs the CasADi/IPOPT NLP optimum from 20 initial states
+    (paper basis eq. 21, eq. 21 + x1 x2 x3, and the linearized LQ feedback for scale; NLP and
+    simulation accuracy), and the time of one feedback evaluation (generic ``control`` and
+    ``fast_feedback``, one state and amortized over a batch of 1000) vs one IPOPT solve;
 (3) solve time against the state dimension n = 2..6 (degree 2 + 4 monomials, random mesh of 4L
     points) next to a simple explicit finite-difference grid HJB solve (central differences).
 
@@ -15,13 +17,17 @@ from __future__ import annotations
 
 import argparse
 import time
+import timeit
+from collections.abc import Callable
 
 import numpy as np
 
 from adpkit.bases import PolynomialBasis
 from adpkit.costs import QuadraticCost
-from adpkit.experiments.cheng2007_chained import nlp_comparison
+from adpkit.experiments.cheng2007_chained import make_basis, nlp_reference
 from adpkit.mesh import grid_mesh, random_mesh
+from adpkit.oracles.finite_horizon import riccati_de
+from adpkit.simulate import simulate_ct
 from adpkit.solvers.finite_horizon import FiniteHorizonOptions, solve_finite_horizon
 from adpkit.systems.chained import ChainedSystem, chained_basis
 from adpkit.systems.linear import ContinuousLinearSystem
@@ -48,29 +54,80 @@ def section1(quick: bool) -> None:
                   f"{1e3 * best.solve_seconds:9.1f} {best.n_rhs_evaluations:9d} {per_eval:8.1f}")
 
 
+def _best_us(fn: Callable[[], object], number: int, repeat: int = 5) -> float:
+    """Best-of-``repeat`` mean time of ``fn()`` in microseconds (timeit-style)."""
+    return 1e6 * min(timeit.repeat(fn, number=number, repeat=repeat)) / number
+
+
 def section2(quick: bool) -> None:
-    print("\n(2) chained system: NN feedback vs NLP optimum (tf = 3, 9^3 grid on [-0.6, 0.6]^3)")
-    cost = QuadraticCost(np.eye(3), np.eye(2))
-    res = solve_finite_horizon(ChainedSystem(), cost, chained_basis(), grid_mesh(-0.6, 0.6, 9, 3),
-                               3.0)
+    print("\n(2) chained system: NN feedback vs NLP optimum (tf = 3, Q = R = I, 9^3 grid on "
+          "[-0.5, 0.5]^3, 20 states uniform in [-0.5, 0.5]^3)")
+    system, cost = ChainedSystem(), QuadraticCost(np.eye(3), np.eye(2))
     X0 = np.random.default_rng(1).uniform(-0.5, 0.5, size=(20, 3))
-    cmp, reason = nlp_comparison(res, ChainedSystem(), cost, X0, None, 40 if quick else 80)
+    mesh = grid_mesh(-0.5, 0.5, 9, 3)
+    res = {b: solve_finite_horizon(system, cost, make_basis(b), mesh, 3.0)
+           for b in ("paper", "paper_x1x2x3")}
+    refs = {}
+    for N in (40,) if quick else (40, 160):
+        ref, reason = nlp_reference(system, cost, X0, 3.0, None, N)
+        if ref is None:
+            print(reason)
+            break
+        refs[N] = ref
+    if refs:
+        J_nlp, _ = refs[40]
+        if 160 in refs:
+            d = 100 * np.max(np.abs(refs[160][0] - J_nlp) / refs[160][0])
+            print(f"NLP discretisation: 40 vs 160 Radau intervals differ by at most {d:.1e} %")
+        print(f"{'feedback':>34} {'median %':>9} {'mean %':>8} {'max %':>8} {'min %':>8}")
+        lq = riccati_de(np.zeros((3, 3)), system.g(np.zeros(3)), cost.Q, cost.R, 3.0)
+        tr = simulate_ct(system, lambda x, t: -x @ lq.gain(t).T, X0, 3.0, cost)
+        rows = [(f"NN, eq. (21), {res['paper'].basis.n_features} terms (paper)",
+                 res["paper"].closed_loop_cost(X0, fast=True)[0]),
+                (f"NN, eq. (21) + x1x2x3, {res['paper_x1x2x3'].basis.n_features} terms",
+                 res["paper_x1x2x3"].closed_loop_cost(X0, fast=True)[0]),
+                ("LQ of the linearization (x3 free)", tr.accumulated_cost)]
+        for name, J in rows:
+            gap = 100 * (np.asarray(J) - J_nlp) / J_nlp
+            print(f"{name:>34} {np.median(gap):9.3f} {np.mean(gap):8.3f} {np.max(gap):8.3f} "
+                  f"{np.min(gap):8.3f}")
+        J8 = res["paper"].closed_loop_cost(X0)[0]
+        J11 = res["paper"].closed_loop_cost(X0, rtol=1e-11, atol=1e-13)[0]
+        print("closed-loop simulation rtol 1e-8 vs 1e-11: costs differ by at most "
+              f"{100 * np.max(np.abs(J8 - J11) / J11):.1e} %")
+
+    r = res["paper"]
+    ff = r.fast_feedback
     x = X0[0]
-    n_rep = 2000
-    t = time.perf_counter()
-    for i in range(n_rep):
-        res.control(x, 3.0 * i / n_rep)
-    feedback_s = (time.perf_counter() - t) / n_rep
-    print(f"feedback u(x, t) evaluation: {1e6 * feedback_s:.1f} us")
-    if cmp is None:
-        print(reason)
-        return
-    gap = cmp["gap_pct"]
-    nlp_s = float(np.median(cmp["nlp_seconds"]))
-    print(f"NN cost - NLP cost, % of NLP, over 20 states: median {np.median(gap):.3f}, "
-          f"mean {np.mean(gap):.3f}, max {np.max(gap):.3f}, min {np.min(gap):.3f}")
-    print(f"NLP solve (IPOPT, median): {1e3 * nlp_s:.1f} ms; ratio NLP / feedback = "
-          f"{nlp_s / feedback_s:.0f}x")
+    Xb = np.random.default_rng(2).uniform(-0.5, 0.5, size=(1000, 3))
+    Tb = np.random.default_rng(3).uniform(0.0, 3.0, size=1000)
+    n1 = 500 if quick else 4000
+    nb = 20 if quick else 200
+    t_ctrl = _best_us(lambda: r.control(x, 1.3), n1 // 4)
+    t_fast = _best_us(lambda: ff(x, 1.3), n1)
+    t_ctrl_b = _best_us(lambda: r.control(Xb, 1.3), nb // 4) / 1000
+    t_fast_b = _best_us(lambda: ff(Xb, 1.3), nb) / 1000
+    t_fast_bt = _best_us(lambda: ff(Xb, Tb), nb) / 1000
+    ref_u = np.stack([r.control(xx, tt) for xx, tt in zip(Xb[:200], Tb[:200], strict=True)])
+    err = float(np.max(np.abs(ff(Xb[:200], Tb[:200]) - ref_u)))
+    timings = [("control(x, t), generic, 1 state", t_ctrl),
+               ("fast_feedback, 1 state", t_fast),
+               ("control, batch of 1000, per state", t_ctrl_b),
+               ("fast_feedback, batch 1000 (one t), per state", t_fast_b),
+               ("fast_feedback, batch 1000 (own t), per state", t_fast_bt)]
+    nlp_ms = {N: 1e3 * float(np.median(v[1])) for N, v in refs.items()}
+    hdr = "".join(f" {'x vs NLP' + str(N):>12}" for N in nlp_ms)
+    print(f"\n{'feedback evaluation':>46} {'us':>8}{hdr}")
+    for name, us in timings:
+        ratios = "".join(f" {1e3 * ms / us:12.0f}" for ms in nlp_ms.values())
+        print(f"{name:>46} {us:8.2f}{ratios}")
+    for N, ms in nlp_ms.items():
+        print(f"NLP solve (IPOPT only, median of 20, {N} intervals): {ms:.2f} ms")
+    print(f"fast_feedback vs control(): max |du| = {err:.1e} on 200 (x, t) pairs "
+          f"(dense-output fit error {ff.interpolation_error:.1e})")
+    print("goal >= 1000x: " + ", ".join(
+        f"{name}: {'met' if all(1e3 * ms / us >= 1000 for ms in nlp_ms.values()) else 'not met'}"
+        for name, us in timings[1:2] + timings[3:]))
 
 
 def fd_grid_hjb(n: int, N: int, tf: float) -> tuple[float, int]:
