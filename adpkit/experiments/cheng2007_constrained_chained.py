@@ -17,32 +17,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from adpkit.experiments.base import Check, Experiment, Result, register
-from adpkit.experiments.cheng2007_chained import BasisName, gap_checks, plot_chained, run_chained
+from adpkit.experiments.cheng2007_chained import Config as ChainedConfig
+from adpkit.experiments.cheng2007_chained import gap_checks, plot_chained, run_chained
 
 BOUNDS = (1.0, 2.0)  # S1-09b, DECODED
 
 
 @dataclass(frozen=True)
-class Config:
+class Config(ChainedConfig):
     """As :class:`adpkit.experiments.cheng2007_chained.Config` (all UNKNOWN, not in the source),
     plus the DECODED bounds |u1| <= 1, |u2| <= 2."""
 
-    t_final: float = 3.0
-    x0: tuple[float, float, float] = (0.5, 0.5, 0.5)
-    q: float = 1.0
-    r: float = 1.0
-    terminal_weight: float = 0.0
-    mesh_half_width: float = 0.5
-    mesh_per_axis: int = 9
-    basis: BasisName = "paper"
-    compare_extended: bool = True
-    escape_horizon: float = 30.0
-    n_initial_states: int = 10
-    x0_half_width: float = 0.5
-    nlp_intervals: int = 60
-    max_gap_pct: float = 10.0
-    max_gap_pct_extended: float = 0.5
-    median_gap_pct: float = 2.0
     u1_bound: float = BOUNDS[0]
     u2_bound: float = BOUNDS[1]
 

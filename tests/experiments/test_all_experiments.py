@@ -17,7 +17,8 @@ def test_every_issue_experiment_is_registered():
         "jagannathan_lqr_pi_vi",
         "dierks2009_offline_hdp_linear", "dierks2009_offline_hdp_nonlinear",
         "hdp_insufficient_iterations",
-        "dierks2012_online_regulation_linear", "dierks2009_online_tracking",
+        "dierks2012_online_regulation_linear", "dierks2012_online_regulation_nonlinear",
+        "dierks2009_online_tracking",
         "dierks2010_ct_single_approximator",
         "cheng2007_linear", "cheng2007_chained", "cheng2007_constrained_linear3",
         "cheng2007_constrained_chained", "cheng2007_rtac_hinf", "abukhalaf2006_hinf_pi",
@@ -57,6 +58,7 @@ DISCLOSES = {
     "cheng2007_linear": "UNKNOWN",
     "cheng2007_chained": "UNKNOWN",
     "cheng2007_constrained_linear3": "UNKNOWN",
+    "cheng2007_constrained_chained": "UNKNOWN",
     "cheng2007_rtac_hinf": "UNKNOWN",
     "hdp_insufficient_iterations": "SUBSTITUTE",
 }
