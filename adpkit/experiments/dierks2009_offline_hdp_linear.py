@@ -34,10 +34,17 @@ from adpkit.systems.jagannathan import offline_example1
 class Config:
     """Parameters. UNKNOWN in the spec (defaults not in the source): the identifier size,
     activation, input-weight scale, C_s, lambda_0, the exploration data, the number of passes,
-    the mesh density (21 x 21), the minimization box, and x0 of Fig. 3 ((1, 1), S0-05a)."""
+    the mesh density (21 x 21), the minimization box, and x0 of Fig. 3 ((1, 1), S0-05a).
 
-    n_hidden: int = 30
-    input_scale: float = 0.3
+    n_hidden = 100 and input_scale = 0.03 come from the conditioning analysis in
+    :mod:`adpkit.learners.identifier`: the LMS rule (8) leaves a model slope bias ~ scale^2
+    (K_error 0.018 at 30 units, scale 0.3), and many small-scale units keep the linear
+    directions fast. ``identifier_method="lstsq"`` replaces the LMS passes by one batch least
+    squares of w_s (not the paper's method)."""
+
+    n_hidden: int = 100
+    input_scale: float = 0.03
+    identifier_method: Literal["lms", "lstsq"] = "lms"
     activation: Literal["tanh", "sigmoid"] = "tanh"
     alpha_s: float = 0.09
     beta_s: float = 0.0027
@@ -89,7 +96,9 @@ def identify(system: DiscreteTimeSystem, config: object, rng: np.random.Generato
         alpha_s=c.alpha_s, beta_s=c.beta_s, C_s=c.C_s, lambda0=c.lambda0,  # type: ignore[attr-defined]
     )
     X, U, Xn = exploration_data(system, config, rng)
-    fit = ident.fit(X, U, Xn, n_epochs=c.n_epochs)  # type: ignore[attr-defined]
+    lms = c.identifier_method == "lms"  # type: ignore[attr-defined]
+    fit = ident.fit(X, U, Xn, n_epochs=c.n_epochs if lms else 1,  # type: ignore[attr-defined]
+                    method=c.identifier_method)  # type: ignore[attr-defined]
     return ident, fit, X, U, Xn
 
 
@@ -120,6 +129,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
 
     metrics = {
         "ident_error_first100": float(fit.error_norm[:100].mean()),
+        "lambda_final": float(fit.state.lam),
         "ident_error_final": float(fit.error_norm[-T:].mean()),
         "ident_error_ratio": float(fit.error_norm[-T:].mean() / fit.error_norm[:100].mean()),
         "g_hat_error": float(np.max(np.abs(g_hat - system.B))),
@@ -139,9 +149,13 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         ),
     }
     notes = [
-        "Identifier: hidden size, tanh activation, input weights U[-0.3, 0.3], C_s = 1, lambda_0 "
-        "= 0 are UNKNOWN in the spec (defaults not in the source); alpha_s = 0.09, beta_s = "
-        "0.0027 decoded (S0-03).",
+        f"Identifier: {c.n_hidden} {c.activation} units, input weights and biases "
+        f"U[-{c.input_scale}, {c.input_scale}], C_s = {c.C_s}, lambda_0 = {c.lambda0} are UNKNOWN "
+        "in the spec (defaults not in the source; chosen by the conditioning analysis of "
+        "adpkit.learners.identifier: the LMS slope bias grows like scale^2); alpha_s = "
+        f"{c.alpha_s}, beta_s = {c.beta_s} (decoded values 0.09, 0.0027, S0-03). Training: "
+        + ("the paper's LMS rule (8)-(9)." if c.identifier_method == "lms" else
+           "batch least squares of w_s (identifier_method='lstsq', NOT the paper's rule)."),
         f"Exploration data (not in the source): {c.n_episodes} episodes of {c.episode_length} "
         f"steps from U[-{c.explore_x_range}, {c.explore_x_range}]^2 with u = "
         f"{list(c.explore_gain)} x + U[-{c.explore_u_noise}, {c.explore_u_noise}] (example 1 is "
@@ -203,5 +217,5 @@ EXPERIMENT = register(Experiment(
     name="dierks2009_offline_hdp_linear",
     description="Offline HDP on an NN-identified model, linear example 1 (S0-05a, Figs. 2-3)",
     config_type=Config, run=run, plot=plot, checks=checks,
-    quick={"n_epochs": 100, "mesh_per_axis": 15},
+    quick={"n_epochs": 40, "mesh_per_axis": 15},
 ))

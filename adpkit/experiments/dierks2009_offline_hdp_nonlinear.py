@@ -35,9 +35,13 @@ class Config(LinearConfig):
     """Parameters; as in dierks2009_offline_hdp_linear (the spec: "bases, identifier and
     training set are as in example 1"). UNKNOWN (defaults not in the source): identifier size,
     activation, input scale, C_s, lambda_0, exploration data (open loop is bounded here, so
-    u = noise only), passes, mesh density, minimization box, x0 of the trajectory figure."""
+    u = noise only), passes, mesh density, minimization box, x0 of the trajectory figure.
+    explore_u_noise = 0.5 (not 1 as for example 1): with U[-1, 1] the open-loop x2 reaches
+    +-1.5, where cos(1.4 x2) changes sign, so the identifier spends its capacity far outside the
+    training region (cost_ratio 1.016 with 1.0, 1.002 with 0.5, seed 0 quick)."""
 
     explore_gain: tuple[float, float] = (0.0, 0.0)
+    explore_u_noise: float = 0.5
     x0: tuple[float, float] = (0.5, -0.5)
 
 
@@ -81,14 +85,16 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     }
     notes = [
         "Identifier and training set as in dierks2009_offline_hdp_linear (sizes UNKNOWN, "
-        "defaults not in the source); exploration u = U[-1, 1] noise (example 2 is bounded in "
-        "open loop).",
+        f"defaults not in the source); exploration u = U[-{c.explore_u_noise}, "
+        f"{c.explore_u_noise}] noise (example 2 is bounded in open loop).",
         f"Reference: DARE of the linearization, p = {np.round(p_lin, 4).tolist()}, "
         f"u = {np.round(K_lin, 4).tolist()} x (S0-05b); an approximation for the nonlinear "
         "problem, exact only at the origin.",
         f"Known dynamics: {res_kn.message}; identified model: {res_id.message}.",
-        "identified_K_lin_error is reported, not checked: the LMS-trained identifier's local "
-        "Jacobian at the origin is off by a few percent, which moves the linear actor weights "
+        "identified_K_lin_error is reported, not checked: the identifier is an L2 fit over the "
+        "explored region, not a local model, so its Jacobian at the origin differs from the "
+        "linearization by a few percent (the curvature of f is only partly representable by "
+        "small-scale tanh units), which moves the linear actor weights "
         f"(measured {np.max(np.abs(res_id.W_A[:2, 0] - K_lin)):.3g}) although the cost stays "
         f"within {100 * (cost_id / cost_kn - 1):.2g}% of the known-dynamics policy.",
         f"Trajectory figure x0 = {list(c.x0)} is not from the source (Figs. 4-7 undescribed).",
@@ -150,5 +156,5 @@ EXPERIMENT = register(Experiment(
     name="dierks2009_offline_hdp_nonlinear",
     description="Offline HDP on an NN-identified model vs known dynamics, example 2 (S0-05b)",
     config_type=Config, run=run, plot=plot, checks=checks,
-    quick={"n_epochs": 100, "mesh_per_axis": 15},
+    quick={"n_epochs": 40, "mesh_per_axis": 15},
 ))

@@ -31,6 +31,20 @@ Values: alpha_s = 0.09, beta_s = 0.0027 (example 1, decoded with rule R1). UNKNO
 exposed as parameters with defaults that are not in the source: C_s = 1, sigma = tanh, 10 hidden
 units plus a bias unit, v_s (and hidden biases) uniform in [-1, 1].
 
+Conditioning (why an LMS-trained identifier is biased, and the lever). With constant alpha_s,
+after N updates the rule (8) has converged only along eigen-directions of the feature Gram
+matrix E[sigma sigma^T] with eigenvalue >~ 1 / (alpha_s N): it returns a *truncated*
+least-squares fit. For tanh features tanh(v_s^T z + b), a linear combination is linear only up to
+curvature terms of relative size ~ (scale |z|)^2; cancelling them needs the cubic directions,
+whose eigenvalues are ~ scale^6 and never converge. So the LMS model of a linear plant keeps a
+slope (Jacobian) bias ~ scale^2 (measured on offline example 1, 30 units, 100 passes: Jacobian
+error 0.028 at scale 0.3, 0.006 at 0.1, 0.0014 at 0.05, with the batch least squares of the same
+features within 3e-4 in every case; the robust term and C_s have no measurable effect). A small
+scale makes the linear directions slow (eigenvalues ~ n_hidden scale^2), which more hidden units
+compensate: the experiments use 100 units at scale 0.03 (alpha_s ||sigma||^2 <= 0.13, so the
+Lyapunov condition below holds). ``fit(..., method="lstsq")`` gives the untruncated fit for users
+with a recorded batch; it is not the paper's method.
+
 The hidden layer is any :class:`~adpkit.bases.Basis` on n + m inputs (normally
 :class:`~adpkit.bases.SigmoidLayerBasis`), so sigma(z) and d sigma / d z come from the basis.
 """
@@ -43,10 +57,15 @@ from typing import Literal
 import numpy as np
 
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, check_last_axis, check_positive
+from adpkit._validation import as_float_array, check_last_axis, check_option, check_positive
 from adpkit.bases.base import Basis
 from adpkit.bases.neural import SigmoidLayerBasis
-from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
+from adpkit.errors import (
+    DivergenceError,
+    InsufficientExcitationError,
+    InvalidParameterError,
+    ShapeError,
+)
 
 
 @dataclass(frozen=True)
@@ -280,12 +299,22 @@ class NNIdentifier:
         *,
         n_epochs: int = 1,
         W_ideal: ArrayLike | None = None,
+        method: Literal["lms", "lstsq"] = "lms",
     ) -> IdentifierFit:
         """Run the tuning laws over a recorded batch (T samples), ``n_epochs`` passes.
 
-        Same equations as :meth:`update`, sample by sample in order; a sample whose x_k is not
-        the previous sample's x_{k+1} starts a new episode (x_tilde_k = 0). With ``W_ideal``, the
-        Lyapunov quantity (10) is recorded (ideal lambda = 0).
+        ``method="lms"`` (default, the paper's rule): the same equations as :meth:`update`,
+        sample by sample in order; a sample whose x_k is not the previous sample's x_{k+1}
+        starts a new episode (x_tilde_k = 0). With ``W_ideal``, the Lyapunov quantity (10) is
+        recorded (ideal lambda = 0).
+
+        ``method="lstsq"`` (NOT the paper's method; an option for a recorded batch): w_hat =
+        argmin sum_k ||x_{k+1} - w^T sigma(z_k)||^2 by one batch least squares, the limit the
+        LMS rule (8) approaches along well-excited directions. There is no robust term: lambda
+        stays at its initial value, ``x_tilde`` holds the one-step residuals (T rows), the
+        initial ``state`` only supplies lambda and k, ``n_epochs`` must be 1 and ``lyapunov``
+        is None. Nearly collinear features (many small-scale units) give the minimum-norm
+        solution (singular values below ``1e-12`` of the largest are dropped).
         """
         X = as_float_array("X", X, ndim=2)
         U = as_float_array("U", U, ndim=2)
@@ -298,8 +327,11 @@ class NNIdentifier:
             )
         if int(n_epochs) < 1:
             raise InvalidParameterError(f"n_epochs must be >= 1, got {n_epochs}")
+        check_option("method", method, ("lms", "lstsq"))
         st = self.init() if state is None else state
         S = self.basis(np.concatenate([X, U], axis=1))  # sigma(z_k) for all k, batched
+        if method == "lstsq":
+            return self._fit_lstsq(S, Xn, st, int(n_epochs))
         cont = np.zeros(T, dtype=bool)
         cont[1:] = np.all(X[1:] == Xn[:-1], axis=1)
         W, lam, xt, k = st.W.copy(), st.lam, st.x_tilde.copy(), st.k
@@ -326,6 +358,25 @@ class NNIdentifier:
                     lyap[i + 1] = self.lyapunov(IdentifierState(W, lam, xt, None, k), Wid)
         final = IdentifierState(W, lam, xt, Xn[-1].copy(), k)
         return IdentifierFit(final, xts, np.linalg.norm(xts, axis=1), lams, lyap)
+
+    def _fit_lstsq(
+        self, S: FloatArray, Xn: FloatArray, st: IdentifierState, n_epochs: int
+    ) -> IdentifierFit:
+        T, L = S.shape
+        if n_epochs != 1:
+            raise InvalidParameterError(
+                f"method='lstsq' is one batch solve; n_epochs must be 1, got {n_epochs}"
+            )
+        if T < L:
+            raise InsufficientExcitationError(
+                f"method='lstsq' needs at least as many samples as features ({L}), got T = {T}; "
+                "record more data, use fewer hidden units, or method='lms'"
+            )
+        W = np.linalg.lstsq(S, Xn, rcond=1e-12)[0]
+        xts = Xn - S @ W
+        final = IdentifierState(W, st.lam, np.zeros(self.n_states), None, st.k + T)
+        return IdentifierFit(final, xts, np.linalg.norm(xts, axis=1), np.full(T + 1, st.lam),
+                             None)
 
     def reset_error(self, state: IdentifierState) -> IdentifierState:
         """The same weights with x_tilde = 0 (a new episode)."""

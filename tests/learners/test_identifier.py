@@ -133,3 +133,46 @@ def test_bad_input(rng):
         ident.update(ident.init(), [0, 0], [0, 0], [0, 0])
     with pytest.raises(InvalidParameterError, match="C_s"):
         NNIdentifier.random(2, 1, rng, C_s=0.0)
+
+
+def test_lstsq_recovers_teacher_weights_and_rejects_bad_use(rng):
+    """method='lstsq' (not the paper's rule): on data of a teacher network with the same hidden
+    layer (eps_s = 0) the batch fit returns the teacher's weights to rounding."""
+    from adpkit.errors import InsufficientExcitationError, UnknownOptionError
+
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=10, lambda0=0.3)
+    W_star = rng.uniform(-0.5, 0.5, (11, 2))
+    X, U = rng.uniform(-1, 1, (300, 2)), rng.uniform(-1, 1, (300, 1))
+    Xn = ident.predict(W_star, X, U)
+    fit = ident.fit(X, U, Xn, method="lstsq")
+    np.testing.assert_allclose(fit.state.W, W_star, atol=1e-10)
+    assert fit.error_norm.max() < 1e-10 and fit.lyapunov is None
+    assert np.all(fit.lam == 0.3) and fit.x_tilde.shape == (300, 2)
+    with pytest.raises(InvalidParameterError, match="n_epochs must be 1"):
+        ident.fit(X, U, Xn, method="lstsq", n_epochs=3)
+    with pytest.raises(InsufficientExcitationError, match="at least as many samples as features"):
+        ident.fit(X[:5], U[:5], Xn[:5], method="lstsq")
+    with pytest.raises(UnknownOptionError, match="valid values are"):
+        ident.fit(X, U, Xn, method="newton")
+
+
+def test_lms_slope_bias_grows_with_input_scale():
+    """The conditioning analysis of the module docstring, measured: on offline example 1 the
+    LMS model's Jacobian error at the origin (vs [A, B]) is much larger at input scale 0.3 than
+    at 0.05 (30 units, 60 passes over 2000 samples), while the batch least squares of the same
+    features is accurate at both scales.
+    Measured (seed 3): LMS 0.026 / 0.0012, LS 8.6e-4 / 5.8e-7."""
+    sysm = offline_example1()
+    AB = np.hstack([sysm.A, sysm.B])
+    errs = {}
+    for scale in (0.3, 0.05):
+        rng = np.random.default_rng(3)
+        ident = NNIdentifier.random(2, 1, rng, n_hidden=30, scale=scale)
+        X, U, Xn = episodes(sysm, rng, 400, 5)
+        for method, n_epochs in (("lms", 60), ("lstsq", 1)):
+            W = ident.fit(X, U, Xn, n_epochs=n_epochs, method=method).state.W
+            J = W.T @ ident.basis.jacobian(np.zeros(3))
+            errs[scale, method] = np.max(np.abs(J - AB))
+    assert errs[0.3, "lms"] > 5 * errs[0.05, "lms"], errs
+    assert errs[0.3, "lstsq"] < 0.2 * errs[0.3, "lms"], errs
+    assert errs[0.05, "lstsq"] < 1e-3, errs
