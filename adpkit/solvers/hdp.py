@@ -71,6 +71,7 @@ class HDPOptions:
     n_grid: int = 41
     newton_iter: int = 30
     divergence_bound: float = 1e12
+    actor_interpolation: bool = True
 
 
 @dataclass(frozen=True)
@@ -164,6 +165,7 @@ def hdp(
     W_A0: ArrayLike | None = None,
     equilibrium: ArrayLike | None = None,
     divergence_bound: float = 1e12,
+    actor_interpolation: bool = True,
 ) -> HDPResult:
     """HDP / value iteration with a critic and an actor basis (module docstring, eqs. 13-19).
 
@@ -192,6 +194,10 @@ def hdp(
     W_V0, W_A0 : initial weights (default zeros, V_0 = 0 as in S0-05 step 1).
     equilibrium : x_e (default 0).
     divergence_bound : weights beyond this (or NaN) raise :class:`DivergenceError`.
+    actor_interpolation : ``actor="gradient"`` with m = 1 only: evaluate the model term of the
+        action error (18) through a per-state Chebyshev interpolant in u on ``u_bounds``
+        (accepted at relative accuracy 1e-13, else exact evaluation), which makes the inner
+        loop (19) much cheaper; the iterates agree with ``False`` to rounding level.
 
     Returns
     -------
@@ -214,6 +220,7 @@ def hdp(
         actor_tol=check_positive("actor_tol", actor_tol), u_bounds=u_bounds,
         n_grid=int(n_grid), newton_iter=int(newton_iter),
         divergence_bound=check_positive("divergence_bound", divergence_bound),
+        actor_interpolation=bool(actor_interpolation),
     )
     check_option("actor", actor, ("minimize", "gradient"))
     bad_grid = opts.n_grid == 1 or opts.n_grid < 0
@@ -272,7 +279,7 @@ def hdp(
             W_A = Sig_pinv @ U_star  # type: ignore[operator]
             fit_res = float(np.max(np.abs(Sig @ W_A - U_star)))
         else:
-            W_A = _gradient_actor(mdl, cost, critic_basis, W_V, X, Sig, W_A, opts)
+            W_A = _gradient_actor(mdl, cost, critic_basis, W_V, X, Sig, W_A, opts, lo_u, hi_u)
         W_V_new = Phi_pinv @ critic_target(W_V, Sig @ W_A)
         if not (np.all(np.isfinite(W_V_new)) and np.all(np.isfinite(W_A))) or max(
             np.max(np.abs(W_V_new)), np.max(np.abs(W_A))
@@ -404,19 +411,67 @@ def _bounded_argmin(
 
 def _gradient_actor(
     mdl: _Model, cost: Any, critic: Basis, W_V: FloatArray, X: FloatArray, Sig: FloatArray,
-    W_A: FloatArray, opts: HDPOptions,
+    W_A: FloatArray, opts: HDPOptions, lo_u: FloatArray | None = None,
+    hi_u: FloatArray | None = None,
 ) -> FloatArray:
-    """Inner loop j of eqs. (18)-(19), summed over the training states."""
+    """Inner loop j of eqs. (18)-(19), summed over the training states (batched).
+
+    e_a = u + h(x, u) with h(x, u) = 1/2 R^-1 G^T(x, u) dphi^T(F(x, u))/dx W_V (eq. 18). For
+    m = 1 and ``opts.actor_interpolation``, h(x_k, .) is replaced on [lo_u, hi_u] by its
+    Chebyshev interpolant per training state (built once per call, see :func:`_chebyshev_h`),
+    so an inner step costs two small matrix products and a Clenshaw sum instead of model and
+    basis evaluations; an iteration with some u outside the box uses the exact h.
+    """
+
+    def h(XX: FloatArray, U: FloatArray) -> FloatArray:
+        dV = critic.value_gradient(W_V, mdl.F(XX, U))
+        return 0.5 * cost.solve_R(np.einsum("...ij,...i->...j", mdl.G(XX, U), dV))
+
     S_norm = Sig / (1.0 + np.sum(Sig * Sig, axis=1))[:, None]
+    interp = None
+    if opts.actor_interpolation and mdl.m == 1 and lo_u is not None and hi_u is not None:
+        interp = _chebyshev_h(h, X, float(lo_u[0]), float(hi_u[0]))
     W = W_A.copy()
     for _ in range(opts.actor_iter):
         U = Sig @ W
-        dV = critic.value_gradient(W_V, mdl.F(X, U))
-        # eq. (18): e_a = u + 1/2 R^-1 G^T dphi^T(x_hat_{k+1}) W_V
-        e_a = U + 0.5 * cost.solve_R(np.einsum("...ij,...i->...j", mdl.G(X, U), dV))
+        if interp is not None and np.all((U >= lo_u) & (U <= hi_u)):
+            e_a = U + interp(U)
+        else:
+            e_a = U + h(X, U)  # eq. (18)
         W = W - opts.alpha * S_norm.T @ e_a  # eq. (19)
         if not np.all(np.isfinite(W)):
             raise DivergenceError("the actor gradient loop (19) produced non-finite weights")
         if float(np.max(np.abs(e_a))) <= opts.actor_tol:
             break
     return W
+
+
+def _chebyshev_h(
+    h: Callable[[FloatArray, FloatArray], FloatArray], X: FloatArray, lo: float, hi: float,
+    rel_tol: float = 1e-13, degrees: tuple[int, ...] = (16, 32, 64),
+) -> Callable[[FloatArray], FloatArray] | None:
+    """Per-state Chebyshev interpolant of u -> h(x_k, u) on [lo, hi] (m = 1), or None.
+
+    n nodes t_j = cos(pi (j + 1/2) / n) (first kind), coefficients by one (n, n) solve for all
+    N states; accepted when it reproduces h at the n - 1 interleaved points cos(pi j / n)
+    within ``rel_tol * max(1, max |h|)``, trying n = 16, 32, 64. For a polynomial critic and a
+    control-affine model h is a polynomial in u of degree < 16, so it is exact to rounding; for
+    the NN identifier h is analytic and the interpolant converges geometrically. None (exact
+    evaluation) when no n meets the tolerance.
+    """
+    N = X.shape[0]
+    mid, half = 0.5 * (hi + lo), 0.5 * (hi - lo)
+    for n in degrees:
+        t = np.cos(np.pi * (np.arange(n) + 0.5) / n)
+        tm = np.cos(np.pi * np.arange(1, n) / n)
+        tt = np.concatenate([t, tm])
+        Xb = np.broadcast_to(X[:, None, :], (N, tt.size, X.shape[1]))
+        H = h(Xb, (mid + half * tt)[None, :, None] * np.ones((N, 1, 1)))[..., 0]  # (N, 2n-1)
+        coef = np.linalg.solve(np.polynomial.chebyshev.chebvander(t, n - 1), H[:, :n].T)
+        approx = np.polynomial.chebyshev.chebval(tm, coef, tensor=True)  # (N, n-1)
+        err = float(np.max(np.abs(approx - H[:, n:])))
+        if err <= rel_tol * max(1.0, float(np.max(np.abs(H)))):
+            return lambda U, c=coef: np.polynomial.chebyshev.chebval(
+                (U[:, 0] - mid) / half, c, tensor=False
+            )[:, None]
+    return None

@@ -173,3 +173,54 @@ def test_bad_input():
         hdp(sys, COST, CRITIC, ACTOR, X, u_bounds=(1.0, -1.0))
     with pytest.raises(ShapeError, match="cost is for"):
         hdp(sys, QuadraticCost(np.eye(3), 1.0), CRITIC, ACTOR, X)
+
+
+def _reference_gradient_actor(sys, W_V, X, W_A, alpha, n_iter):
+    """Eqs. (18)-(19) written literally, one training state at a time (known dynamics)."""
+    W = W_A.copy()
+    for _ in range(n_iter):
+        step = np.zeros_like(W)
+        for x in X:
+            s = ACTOR(x)
+            u = s @ W
+            x_next = sys.step(x, u)
+            e_a = u + 0.5 * sys.g(x).T @ CRITIC.value_gradient(W_V, x_next)  # R = 1
+            step += np.outer(s, e_a) / (s @ s + 1.0)
+        W = W - alpha * step
+    return W
+
+
+@pytest.mark.parametrize("make", [offline_example1, DierksOfflineNonlinear])
+def test_gradient_actor_equals_per_state_reference(make):
+    """The batched, Chebyshev-interpolated inner loop (19) against the literal per-state loop
+    and against exact evaluation, on a mid-iteration critic."""
+    from adpkit.solvers.hdp import HDPOptions, _gradient_actor
+
+    sys, X = make(), mesh(per_axis=7)
+    with pytest.warns(ConvergenceWarning):
+        W_V = hdp(sys, COST, CRITIC, ACTOR, X, max_iter=3).W_V
+    W_A0 = np.random.default_rng(2).uniform(-0.1, 0.1, (12, 1))
+    Sig, lo, hi = ACTOR(X), np.array([-1.5]), np.array([1.5])
+    ref = _reference_gradient_actor(sys, W_V, X, W_A0, 0.01, 30)
+    for interp in (True, False):
+        opts = HDPOptions(actor_iter=30, actor_tol=1e-300, actor_interpolation=interp)
+        W = _gradient_actor(_Model(sys), COST, CRITIC, W_V, X, Sig, W_A0, opts, lo, hi)
+        np.testing.assert_allclose(W, ref, rtol=1e-11, atol=1e-13)
+
+
+def test_gradient_actor_interpolation_on_identified_model():
+    """The NN identifier's action error is not polynomial in u; the interpolated loop still
+    reproduces the exact one (accepted interpolant at relative accuracy 1e-13)."""
+    from adpkit.learners.identifier import NNIdentifier
+
+    rng = np.random.default_rng(4)
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=20, scale=0.3)
+    W = rng.uniform(-0.5, 0.5, (21, 2))
+    model, X = ident.model(W), mesh(per_axis=7)
+    kw = dict(actor="gradient", actor_iter=50, max_iter=4, u_bounds=(-1.5, 1.5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        a = hdp(model, COST, CRITIC, ACTOR, X, **kw)
+        b = hdp(model, COST, CRITIC, ACTOR, X, actor_interpolation=False, **kw)
+    np.testing.assert_allclose(a.W_A, b.W_A, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(a.W_V, b.W_V, rtol=1e-10, atol=1e-12)
