@@ -27,7 +27,6 @@ the spec, so that baseline is substituted by the HDP above and the figures are t
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
@@ -35,6 +34,7 @@ from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.errors import DivergenceError
 from adpkit.experiments.base import Check, Experiment, Result, register
+from adpkit.experiments.dierks2012_online_regulation_linear import Config as LinearConfig
 from adpkit.learners.online_regulator import (
     OnlineRegulator,
     OnlineRegulatorOptions,
@@ -51,7 +51,7 @@ B_LIN = np.array([[0.0], [-1.0]])
 
 
 @dataclass(frozen=True)
-class Config:
+class Config(LinearConfig):
     """Parameters. UNKNOWN in the source (S0-06): x0, j, run length, excitation; the defaults
     are example 1's recommended settings (III notes 1-2) with the reset box [-0.5, 0.5]^2
     (the spec's example-2 trials; with [-1, 1]^2 every learner tried diverged: x1+ = x1 x2
@@ -60,16 +60,8 @@ class Config:
     is reported, not fatal. HDP mesh, box of its bounded actor minimization, cost horizon and
     the cost initial states are this library's choices (S0-05b leaves them UNKNOWN)."""
 
-    n_steps: int = 3000
     n_learners: int = 16
-    alpha_c: float = 1e-6
-    alpha_a: float = 0.1
-    j: int = 15
-    rcond: float = 1e-7
-    excitation: Literal["reset", "noise", "both", "none"] = "reset"
-    reset_every: int = 10
     reset_box: float = 0.5
-    noise_std: float = 0.1
     u0: tuple[float, float] = (0.4, 1.24)
     hdp_mesh_per_axis: int = 21
     hdp_half_width: float = 0.5
