@@ -27,3 +27,11 @@ def test_example_runs(script, capsys):
 def test_quickstart_learned_p_matches_dare(capsys):
     ns = runpy.run_path(str(ROOT / "examples" / "lqr_quickstart.py"), run_name="__main__")
     np.testing.assert_allclose(ns["result"].P, ns["exact"].P, rtol=1e-8)
+
+
+def test_guide_python_blocks_run():
+    guide = (ROOT / "docs" / "guide.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", guide, re.S)
+    assert blocks
+    for block in blocks:
+        exec(compile(block, "docs/guide.md", "exec"), {})
