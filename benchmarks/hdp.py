@@ -8,6 +8,8 @@ and a 4-state, 2-input system (two copies of example 2 with a weak coupling; cri
 monomials of orders 2, 4 (45 terms), actor: odd of orders 1, 3 (24 terms)) on a 7^4 mesh.
 The per-point loop runs the same iteration with every training state handled on its own
 (one-row calls of the same bounded minimizer and critic target), so both give the same weights.
+A second table times the gradient actor (eq. 19) with the Chebyshev-interpolated action error
+against exact evaluation (known example 2 and the identified model of example 1).
 """
 
 from __future__ import annotations
@@ -115,6 +117,40 @@ def main() -> None:
         loop = f"{r[7]:.2f}" if np.isfinite(r[7]) else "skipped"
         print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} | {r[6]:.3f} | {loop} | "
               f"{sp:.1f} | {r[8]:.1e} |")
+    gradient_actor_table(args.quick)
+
+
+def gradient_actor_table(quick: bool) -> None:
+    """actor='gradient' (eq. 19, actor_iter = 2000 inner steps, a fixed number of outer
+    iterations): Chebyshev-interpolated action error (default) vs exact evaluation."""
+    import warnings
+
+    from adpkit.errors import ConvergenceWarning
+    from adpkit.experiments.dierks2009_offline_hdp_linear import Config, identify
+    from adpkit.systems.jagannathan import offline_example1
+
+    cost = QuadraticCost(np.eye(2), 1.0)
+    critic, actor = PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5)
+    ex1 = offline_example1()
+    ident, fit, *_ = identify(ex1, Config(n_epochs=40), np.random.default_rng(0))
+    outer = 3 if quick else 10
+    print(f"\nactor='gradient', 15/12 bases, 21^2 mesh, actor_iter=2000, {outer} outer iterations")
+    print("| model | interpolated s | exact s | speed-up | max|dW| |")
+    print("|---|---|---|---|---|")
+    for name, model in (("example 2, known", DierksOfflineNonlinear()),
+                        ("example 1, identified", ident.model(fit.state))):
+        t, res = {}, {}
+        for fast in (True, False):
+            t0 = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                res[fast] = hdp(model, cost, critic, actor, grid(2, 21), actor="gradient",
+                                actor_iter=2000, actor_tol=1e-14, max_iter=outer,
+                                u_bounds=(-1.5, 1.5), actor_interpolation=fast)
+            t[fast] = time.perf_counter() - t0
+        d = max(np.max(np.abs(res[True].W_A - res[False].W_A)),
+                np.max(np.abs(res[True].W_V - res[False].W_V)))
+        print(f"| {name} | {t[True]:.2f} | {t[False]:.2f} | {t[False] / t[True]:.1f} | {d:.1e} |")
 
 
 if __name__ == "__main__":
