@@ -77,7 +77,8 @@ def main() -> None:
     warnings.simplefilter("ignore", ConvergenceWarning)
     header = (
         f"{'system':<22} {'alg':<4} {'min/iter':>8} {'used/iter':>9} {'ratio':>5} "
-        f"{'iters':>5} {'samples':>8} {'rel err':>9} {'time [ms]':>9} {'dlqr [ms]':>9}"
+        f"{'iters':>5} {'samples':>8} {'rel err':>9} {'time [ms]':>9} {'dlqr [ms]':>9} "
+        f"{'time/dlqr':>9}"
     )
     print(f"samples and wall time to reach |P - P*|/|P*| <= {TARGET:g}")
     print(header)
@@ -92,7 +93,7 @@ def main() -> None:
             t_dlqr = _best_time(partial(control.dlqr, A, B, Q, R), args.repeats)
             dlqr_ms = f"{1e3 * t_dlqr:9.3f}"
         else:
-            dlqr_ms = f"{'n/a':>9}"
+            t_dlqr, dlqr_ms = float("nan"), f"{'n/a':>9}"
         for alg in ("PI", "VI", "Q"):
             minimal = minimal_samples(n, m) if alg == "Q" else minimal_samples(n)
             for factor in (1, 2):
@@ -117,7 +118,7 @@ def main() -> None:
                 print(
                     f"{label:<22} {alg:<4} {minimal:>8} {per_iter:>9} {factor:>4}x "
                     f"{hit:>5} {hit * per_iter:>8} {errs[hit - 1]:>9.1e} {1e3 * t:>9.3f} "
-                    f"{dlqr_ms}"
+                    f"{dlqr_ms} {t / t_dlqr:>9.1f}"
                 )
     if control is None:
         print("python-control not installed: pip install 'adpkit[bench]' for the dlqr column")
