@@ -61,6 +61,7 @@ DISCLOSES = {
     "cheng2007_constrained_chained": "UNKNOWN",
     "cheng2007_rtac_hinf": "UNKNOWN",
     "hdp_insufficient_iterations": "SUBSTITUTE",
+    "vance2008_lean_engine": "UNVERIFIED",
     "lewis1996_nn_robot_arm": "UNVERIFIED",
     "dierks2012_online_regulation_nonlinear": "UNKNOWN",
 }
