@@ -85,8 +85,8 @@ class OnlineTrackerOptions:
 
 @dataclass(frozen=True)
 class OnlineTrackerResult:
-    """A tracking run: x (T+1, n), x_d (T+1, n), e (T+1, n), u (T, m), final weights and the
-    weight histories theta (T+1, 25, n), W_ec (T+1, L), W_ea (T+1, La, m)."""
+    """A tracking run: x (T+1, n), x_d (T+1, m), e (T+1, m) (e = h(x) - x_d), u (T, m), final
+    weights and the weight histories theta (T+1, 25, m), W_ec (T+1, L), W_ea (T+1, La, m)."""
 
     states: FloatArray
     desired: FloatArray
@@ -111,9 +111,13 @@ class OnlineTracker:
     system : DT plant with square invertible g(x) (n = m)
     cost : Q_e, R_e of r_e (34)
     critic_basis, actor_basis, feedforward_basis : phi(e), sigma(e), psi(x_d)
-    g : the input matrix used by the controller (default system.g)
+    g : the input matrix used by the controller (default system.g); with ``output`` it is the
+        (m, m) input matrix of the tracked output, y_{k+1} = ... + g(x_k) u_k
     options : :class:`OnlineTrackerOptions`
     learn : False freezes every weight (the initial controller alone: u = K0 e, no feedforward)
+    output : optional map y = h(x) (..., n) -> (..., m) of the tracked output when n != m (for
+        instance a robot's look-ahead point); then e = h(x) - x_d, ``desired`` is (T+1, m), the
+        bases take m inputs and ``g`` must be given. Default: y = x (n = m)
     """
 
     def __init__(
@@ -127,16 +131,19 @@ class OnlineTracker:
         g: Callable[[FloatArray], FloatArray] | None = None,
         options: OnlineTrackerOptions | None = None,
         learn: bool = True,
+        output: Callable[[FloatArray], FloatArray] | None = None,
     ) -> None:
         n, m = system.n_states, system.n_inputs
-        if n != m:
+        if output is None and n != m:
             raise ShapeError(
                 f"the tracker needs a square invertible g(x) (eq. 37): n = {n}, m = {m}"
             )
+        if output is not None and g is None:
+            raise InvalidParameterError("with output=h, give g: the (m, m) input matrix of h")
         for name, b in (("critic_basis", critic_basis), ("actor_basis", actor_basis),
                         ("feedforward_basis", feedforward_basis)):
-            if b.n_inputs != n:
-                raise ShapeError(f"{name} must take {n} inputs, got {b.n_inputs}")
+            if b.n_inputs != m:
+                raise ShapeError(f"{name} must take {m} inputs, got {b.n_inputs}")
         self.options = OnlineTrackerOptions() if options is None else options
         if self.options.j < critic_basis.n_features:
             raise InvalidParameterError(
@@ -147,31 +154,32 @@ class OnlineTracker:
         self.phi, self.sigma, self.psi = critic_basis, actor_basis, feedforward_basis
         self.g = system.g if g is None else g
         self.learn = bool(learn)
-        self.n = n
+        self.n, self.m = n, m
+        self.h = (lambda x: x) if output is None else output
 
     def run(
         self, x0: ArrayLike, desired: ArrayLike, rng: np.random.Generator
     ) -> OnlineTrackerResult:
-        """Track ``desired`` (T+1, n) from x0 (n,); noise drawn from ``rng`` (T, n) up front."""
-        opt, n = self.options, self.n
+        """Track ``desired`` (T+1, m) from x0 (n,); noise drawn from ``rng`` (T, n) up front."""
+        opt, n, m = self.options, self.n, self.m
         x = as_float_array("x0", x0, ndim=1)
         check_last_axis("x0", x, n)
         xd = as_float_array("desired", desired, ndim=2)
-        check_last_axis("desired", xd, n)
+        check_last_axis("desired", xd, m)
         T = xd.shape[0] - 1
         w = rng.normal(0.0, np.sqrt(opt.noise_variance), size=(T, n))
         L, La, Ld, j = self.phi.n_features, self.sigma.n_features, self.psi.n_features, opt.j
-        theta, W_ec, W_ea = np.zeros((Ld, n)), np.zeros(L), np.zeros((La, n))
+        theta, W_ec, W_ea = np.zeros((Ld, m)), np.zeros(L), np.zeros((La, m))
         X, Y, E = np.zeros((L, j)), np.zeros(j), np.zeros(j)
         gx0 = np.asarray(self.g(x))
-        if gx0.shape != (n, n):
-            raise ShapeError(f"g(x) must return shape ({n}, {n}), got {gx0.shape}")
-        xs, us = np.empty((T + 1, n)), np.empty((T, n))
-        th_h, wc_h, wa_h = np.empty((T + 1, Ld, n)), np.empty((T + 1, L)), np.empty((T + 1, La, n))
+        if gx0.shape != (m, m):
+            raise ShapeError(f"g(x) must return shape ({m}, {m}), got {gx0.shape}")
+        xs, us = np.empty((T + 1, n)), np.empty((T, m))
+        th_h, wc_h, wa_h = np.empty((T + 1, Ld, m)), np.empty((T + 1, L)), np.empty((T + 1, La, m))
         xs[0], th_h[0], wc_h[0], wa_h[0] = x, theta, W_ec, W_ea
         filled = 0
         for k in range(T):
-            e = x - xd[k]
+            e = self.h(x) - xd[k]
             gx = np.asarray(self.g(x))
             psi = self.psi(xd[k])
             sig = self.sigma(e)
@@ -179,7 +187,7 @@ class OnlineTracker:
             u_d = np.linalg.solve(gx, psi @ theta)  # feedforward (38)
             u = u_d + u_e
             x_next = self.system.step(x, u) + w[k]
-            e_next = x_next - xd[k + 1]
+            e_next = self.h(x_next) - xd[k + 1]
             big = float(np.max(np.abs(x_next)))
             if not np.isfinite(big) or big > opt.state_bound:
                 raise DivergenceError(f"online tracker diverged at step {k + 1}: max |x| = "
@@ -206,7 +214,7 @@ class OnlineTracker:
             x = x_next
             xs[k + 1], us[k] = x, u
             th_h[k + 1], wc_h[k + 1], wa_h[k + 1] = theta, W_ec, W_ea
-        return OnlineTrackerResult(xs, xd, xs - xd, us, th_h, wc_h, wa_h)
+        return OnlineTrackerResult(xs, xd, self.h(xs) - xd, us, th_h, wc_h, wa_h)
 
 
 def dierks2009_tracker(

@@ -63,6 +63,7 @@ DISCLOSES = {
     "hdp_insufficient_iterations": "SUBSTITUTE",
     "vance2008_lean_engine": "UNVERIFIED",
     "lewis1996_nn_robot_arm": "UNVERIFIED",
+    "brenner2011_robot_formation": "UNVERIFIED",
     "dierks2012_online_regulation_nonlinear": "UNKNOWN",
 }
 
