@@ -180,6 +180,10 @@ class EngineController:
                                                x_hat[1] / self.x2d - 1.0,
                                                y / self.y_d0 - 1.0]) * 10.0)
 
+    def output_estimate(self, state: EngineControllerState) -> float:
+        """Observer output y^(k) = W_o^T s_o(x^(k)) before y(k) is measured."""
+        return float(state.W_o @ self._s_o(state.x_hat))
+
     # ---- learner protocol ---------------------------------------------------------------
     def init(self, x_hat0: ArrayLike | None = None) -> EngineControllerState:
         """Initial state: observer at ``x_hat0`` (default the targets), all weights zero."""
@@ -254,7 +258,8 @@ class EngineController:
 @dataclass(frozen=True)
 class ClosedLoopRun:
     """A closed-loop engine run: states (T+1, 2), estimates x^ (T+1, 2), heat release y (T,),
-    inputs u (T,), weight norms (T+1, 4) of W_o, W_1, W_2, W_3, and the switch-on cycle."""
+    inputs u (T,), weight norms (T+1, 4) of W_o, W_1, W_2, W_3, the switch-on cycle and the
+    observer's output estimates y^ (T,) (y^(k) before y(k) is measured)."""
 
     states: FloatArray
     estimates: FloatArray
@@ -262,6 +267,7 @@ class ClosedLoopRun:
     inputs: FloatArray
     weight_norms: FloatArray
     switch_on: int
+    output_estimates: FloatArray | None = None
 
 
 def run_closed_loop(engine: DawEngine, controller: EngineController, x0: ArrayLike,
@@ -289,11 +295,13 @@ def run_closed_loop(engine: DawEngine, controller: EngineController, x0: ArrayLi
     Xh = np.empty((T + 1, 2))
     y = np.empty(T)
     u = np.empty(T)
+    y_hat = np.empty(T)
     norms = np.empty((T + 1, 4))
     X[0], Xh[0] = x, state.x_hat
     norms[0] = 0.0
     for k in range(T):
         y[k] = float(engine.heat_release(X[k]))
+        y_hat[k] = controller.output_estimate(state)
         state, u[k] = controller.step(state, y[k], active=k >= switch_on)
         nxt = engine.f(X[k]) + np.array([0.0, u[k]]) + d[k]
         if np.any(nxt[0] <= 0) or nxt[1] < 0 or not np.all(np.isfinite(nxt)):
@@ -301,4 +309,4 @@ def run_closed_loop(engine: DawEngine, controller: EngineController, x0: ArrayLi
                                   f"x = {nxt}")
         X[k + 1], Xh[k + 1] = nxt, state.x_hat
         norms[k + 1] = [np.linalg.norm(w) for w in (state.W_o, state.W_1, state.W_2, state.W_3)]
-    return ClosedLoopRun(X, Xh, y, u, norms, int(switch_on))
+    return ClosedLoopRun(X, Xh, y, u, norms, int(switch_on), y_hat)

@@ -62,6 +62,7 @@ DISCLOSES = {
     "cheng2007_rtac_hinf": "UNKNOWN",
     "hdp_insufficient_iterations": "SUBSTITUTE",
     "vance2008_lean_engine": "UNVERIFIED",
+    "shih2008_egr": "RECONSTRUCTION",
     "lewis1996_nn_robot_arm": "UNVERIFIED",
     "brenner2011_robot_formation": "UNVERIFIED",
     "dierks2012_online_regulation_nonlinear": "UNKNOWN",
