@@ -179,9 +179,11 @@ def plot(result: Result) -> dict:
     a = result.arrays
     on = int(a["switch_on"])
     figs = {}
-    fig, axs = plt.subplots(1, 2, figsize=(8, 4), sharex=True, sharey=True)
-    for ax, key, title in ((axs[0], "y_uncontrolled", "uncontrolled"),
-                           (axs[1], "y_controlled", "controlled (+ enrichment)")):
+    fig, axs = plt.subplots(2, 2, figsize=(8, 7.5), sharex=True, sharey=True)
+    for ax, key, title in ((axs[0, 0], "y_uncontrolled", "uncontrolled"),
+                           (axs[0, 1], "y_controlled", "controlled (+ enrichment)"),
+                           (axs[1, 0], "y_controller_alone", "controller alone"),
+                           (axs[1, 1], "y_enrichment_alone", "enrichment alone")):
         y = a[key][on:]
         ax.plot(y[:-1], y[1:], ".", ms=2)
         ax.set(xlabel="y(k) (normalized)", ylabel="y(k+1)", title=f"EGR 18 %, {title}")
