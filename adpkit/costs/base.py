@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg as sla
@@ -18,6 +19,11 @@ class StateQuadraticCost(ABC):
 
     Q: FloatArray
     R: FloatArray
+
+    if TYPE_CHECKING:
+        # The dataclass __init__ accepts anything array-like (R may be a scalar);
+        # __post_init__ converts Q and R to symmetric float arrays. For type checkers only.
+        def __init__(self, Q: ArrayLike, R: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         Q = as_symmetric("Q", self.Q)

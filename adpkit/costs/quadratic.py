@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,6 +21,10 @@ class QuadraticCost(StateQuadraticCost):
     Q : (n, n) symmetric positive semidefinite state weight
     R : (m, m) symmetric positive definite input weight (a scalar is taken as 1x1)
     """
+
+    if TYPE_CHECKING:
+        # See StateQuadraticCost: array-like in, FloatArray attributes after __post_init__.
+        def __init__(self, Q: ArrayLike, R: ArrayLike) -> None: ...
 
     def input_cost(self, u: ArrayLike) -> FloatArray:
         """W(u) = u^T R u, shape (...)."""

@@ -11,6 +11,7 @@ Greedy control (23): u = -A tanh((1 / (2A)) R^{-1} g^T dV/dx), so |u_i| < a_i al
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +33,10 @@ class TanhSaturatedCost(StateQuadraticCost):
     """
 
     bounds: FloatArray
+
+    if TYPE_CHECKING:
+        # Array-like in (bounds may be a list or scalar); __post_init__ converts to FloatArray.
+        def __init__(self, Q: ArrayLike, R: ArrayLike, bounds: ArrayLike) -> None: ...
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from adpkit._typing import FloatArray
+from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_matrix, as_square
 from adpkit.errors import InvalidParameterError, missing_dependency
 from adpkit.systems.base import ContinuousTimeSystem, DiscreteTimeSystem
@@ -78,6 +78,10 @@ class DiscreteLinearSystem(_LinearMixin, DiscreteTimeSystem):
     E : (n, q) array, optional disturbance input matrix
     """
 
+    if TYPE_CHECKING:
+        # The dataclass __init__ accepts anything array-like; __post_init__ converts A, B, E
+        # to float arrays, so the attributes are FloatArray. Declared for type checkers only.
+        def __init__(self, A: ArrayLike, B: ArrayLike, E: ArrayLike | None = None) -> None: ...
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -91,6 +95,10 @@ class ContinuousLinearSystem(_LinearMixin, ContinuousTimeSystem):
     E : (n, q) array, optional disturbance input matrix
     """
 
+    if TYPE_CHECKING:
+        # The dataclass __init__ accepts anything array-like; __post_init__ converts A, B, E
+        # to float arrays, so the attributes are FloatArray. Declared for type checkers only.
+        def __init__(self, A: ArrayLike, B: ArrayLike, E: ArrayLike | None = None) -> None: ...
 
 
 def _from_statespace(sys: Any, discrete: bool) -> tuple[FloatArray, FloatArray]:
