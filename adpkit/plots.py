@@ -69,3 +69,37 @@ def phase_plot(trajectories: dict[str, np.ndarray], *, title: str = "") -> Any:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
+
+
+def weight_history(
+    k: np.ndarray,
+    W: np.ndarray,
+    labels: Sequence[str],
+    references: Sequence[float],
+    *,
+    title: str,
+    xlabel: str = "k",
+) -> Any:
+    """Learned weights against time: the first ``len(labels)`` weights with their exact values
+    (dashed) on top, the remaining (higher-order) weights on a symlog axis below, so that a large
+    transient of the small weights does not hide the main ones. Returns the Figure."""
+    plt = pyplot()
+    W = np.asarray(W).reshape(len(k), -1)
+    n_main = len(labels)
+    rows = 2 if W.shape[1] > n_main else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(6, 2.6 * rows + 1), sharex=True, squeeze=False)
+    ax = axes[0, 0]
+    for i, label in enumerate(labels):
+        (line,) = ax.plot(k, W[:, i], label=label)
+        ax.axhline(references[i], color=line.get_color(), ls="--", lw=0.9)
+    ax.set(ylabel="main weights", title=title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    if rows == 2:
+        low = axes[1, 0]
+        low.plot(k, W[:, n_main:], color="0.5", lw=0.5)
+        low.set_yscale("symlog", linthresh=1e-2)
+        low.set(ylabel="higher-order weights")
+        low.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel(xlabel)
+    return fig

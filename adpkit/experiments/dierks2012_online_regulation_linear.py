@@ -80,28 +80,17 @@ def run(config: Config, rng: np.random.Generator) -> Result:
 
 
 def plot(result: Result) -> dict:
-    from adpkit.plots import pyplot
+    from adpkit.plots import pyplot, weight_history
 
     plt = pyplot()
     a = result.arrays
     k = a["k"]
     figs = {}
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for i, name in enumerate(["x1^2", "x1x2", "x2^2"]):
-        (ln,) = ax.plot(k, a["W_c"][:, i], label=f"W_c {name}")
-        ax.axhline(a["Wc_star"][i], color=ln.get_color(), ls="--", lw=0.9)
-    ax.plot(k, a["W_c"][:, 3:], color="0.7", lw=0.5)
-    ax.set(xlabel="k", ylabel="critic weights", title="Critic weights (dashed: DARE)")
-    ax.legend(fontsize=8)
-    figs["critic_weights"] = fig
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for i, name in enumerate(["x1", "x2"]):
-        (ln,) = ax.plot(k, a["W_A"][:, i], label=f"W_A {name}")
-        ax.axhline(a["WA_star"][i], color=ln.get_color(), ls="--", lw=0.9)
-    ax.plot(k, a["W_A"][:, 2:], color="0.7", lw=0.5)
-    ax.set(xlabel="k", ylabel="actor weights", title="Actor weights (dashed: DARE gain)")
-    ax.legend(fontsize=8)
-    figs["actor_weights"] = fig
+    figs["critic_weights"] = weight_history(
+        k, a["W_c"], ["W_c x1^2", "W_c x1x2", "W_c x2^2"], a["Wc_star"],
+        title="Critic weights (dashed: DARE)")
+    figs["actor_weights"] = weight_history(
+        k, a["W_A"], ["W_A x1", "W_A x2"], a["WA_star"], title="Actor weights (dashed: DARE gain)")
     fig, axs = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
     axs[0].plot(k, a["x"])
     axs[0].set(ylabel="x", title="States (resets every 10 steps) and control")
