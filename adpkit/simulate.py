@@ -82,7 +82,7 @@ def simulate(
         _check_bounded(X[k + 1], divergence_bound, k + 1)
     r = None if cost is None else np.asarray(cost.stage(X[:-1], U))  # type: ignore[attr-defined]
     J = None if r is None else r.sum(axis=0)
-    return Trajectory(np.arange(T + 1) * dt, X, U, r, J)
+    return Trajectory(np.arange(T + 1, dtype=float) * dt, X, U, r, J)
 
 
 def simulate_ct(

@@ -372,7 +372,7 @@ class NNIdentifier:
                 f"method='lstsq' needs at least as many samples as features ({L}), got T = {T}; "
                 "record more data, use fewer hidden units, or method='lms'"
             )
-        W = np.linalg.lstsq(S, Xn, rcond=1e-12)[0]
+        W = np.asarray(np.linalg.lstsq(S, Xn, rcond=1e-12)[0], dtype=float)
         xts = Xn - S @ W
         final = IdentifierState(W, st.lam, np.zeros(self.n_states), None, st.k + T)
         return IdentifierFit(final, xts, np.linalg.norm(xts, axis=1), np.full(T + 1, st.lam),

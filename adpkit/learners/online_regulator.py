@@ -721,7 +721,7 @@ def critic_update(
     rhs = alpha_c * E_c - Y
     if solver == "solve":
         try:
-            return np.linalg.solve(XT, rhs[..., None])[..., 0]
+            return np.asarray(np.linalg.solve(XT, rhs[..., None])[..., 0], dtype=float)
         except np.linalg.LinAlgError as exc:
             raise DivergenceError(
                 "X_k^T is singular in update (26); use solver='lstsq' or more excitation"

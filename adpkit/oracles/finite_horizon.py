@@ -79,7 +79,7 @@ class RiccatiDESolution:
     def gain(self, t: ArrayLike) -> FloatArray:
         """K(t) = R^{-1} B^T P(t), shape (m, n) or (k, m, n); u = -K(t) x."""
         P = self(t)
-        return np.linalg.solve(self.R, self.B.T @ P)
+        return np.asarray(np.linalg.solve(self.R, self.B.T @ P), dtype=float)
 
     def disturbance_gain(self, t: ArrayLike) -> FloatArray:
         """L(t) = gamma^{-2} E^T P(t) with the worst disturbance d = L(t) x (game only)."""

@@ -322,7 +322,7 @@ def solve_ocp_nlp(
             x_end, q = F_step(X[k], Uk)
             J_run = J_run + q
             g.append(X[k + 1] - x_end)
-        input_times = h * np.arange(N)
+        input_times = h * np.arange(N, dtype=float)
     else:
         tau = np.append(0.0, np.asarray(ca.collocation_points(degree, "radau")))
         # Lagrange basis on tau: C[j, r] = dl_j/dtau(tau_r), D[j] = l_j(1), B[j] = int_0^1 l_j
@@ -353,7 +353,7 @@ def solve_ocp_nlp(
                 J_run = J_run + Bq[j + 1] * h * F_L(Xc[j], Uc[j])
             add_var(X[k + 1], -free, free, Xg[k + 1])
             g.append(sum(D[r] * Xall[r] for r in range(degree + 1)) - X[k + 1])
-        input_times = (h * (np.arange(N)[:, None] + tau[None, 1:])).ravel()
+        input_times = (h * (np.arange(N, dtype=float)[:, None] + tau[None, 1:])).ravel()
 
     J_phi = F_phi(X[N])
     wv = ca.vertcat(*w)
@@ -388,7 +388,7 @@ def solve_ocp_nlp(
         cost=float(sol["f"]),
         running_cost=float(J_r),
         terminal_cost=float(J_p),
-        t=h * np.arange(N + 1),
+        t=h * np.arange(N + 1, dtype=float),
         states=np.asarray(Xs, dtype=float).reshape(N + 1, n),
         input_times=input_times,
         inputs=np.asarray(Us, dtype=float).reshape(-1, m),

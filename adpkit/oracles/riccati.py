@@ -8,10 +8,13 @@ Both with the convention u = -K x and V*(x) = x^T P x.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
+from numpy.typing import NDArray
 
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_matrix, as_square, as_symmetric, check_psd
@@ -27,13 +30,13 @@ class RiccatiSolution:
     P : (n, n) symmetric solution, V*(x) = x^T P x
     K : (m, n) optimal gain, u = -K x
     residual : max abs entry of the Riccati residual at P
-    closed_loop_eigenvalues : eigenvalues of A - B K
+    closed_loop_eigenvalues : eigenvalues of A - B K (complex where A - B K has complex modes)
     """
 
     P: FloatArray
     K: FloatArray
     residual: float
-    closed_loop_eigenvalues: FloatArray
+    closed_loop_eigenvalues: NDArray[np.inexact[Any]]
 
 
 def _lq_data(
@@ -50,7 +53,10 @@ def _lq_data(
 
 
 def _uncontrollable_modes(
-    A: FloatArray, B: FloatArray, unstable: np.ndarray, tol: float = 1e-9
+    A: FloatArray,
+    B: FloatArray,
+    unstable: Callable[[NDArray[Any]], NDArray[np.bool_]],
+    tol: float = 1e-9,
 ) -> list[complex]:
     """Eigenvalues lam (selected by ``unstable``) failing the PBH test rank[A - lam I, B] = n."""
     n = A.shape[0]
@@ -66,7 +72,7 @@ def _uncontrollable_modes(
 def _check_stabilizable_detectable(
     A: FloatArray, B: FloatArray, Q: FloatArray, discrete: bool
 ) -> None:
-    def unstable(ev: np.ndarray) -> np.ndarray:
+    def unstable(ev: NDArray[Any]) -> NDArray[np.bool_]:
         return np.abs(ev) >= 1 - 1e-12 if discrete else ev.real >= -1e-12
 
     bad = _uncontrollable_modes(A, B, unstable)

@@ -324,7 +324,7 @@ def _pinv_full_rank(which: str, M: FloatArray) -> FloatArray:
             f"{(s[-1] if s.size else 0.0):.3g} (largest {(s[0] if s.size else 0.0):.3g}); "
             "use more (or more spread) training states"
         )
-    return np.linalg.pinv(M)
+    return np.asarray(np.linalg.pinv(M), dtype=float)
 
 
 def _u_box(u_bounds: tuple[float, float] | None, X: FloatArray, m: int) -> tuple[Any, Any]:

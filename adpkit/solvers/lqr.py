@@ -458,7 +458,7 @@ def improve_policy_lstsq(
     P = as_matrix("P", P, (n, n))
     Ax = data.x_next - data.u @ B.T  # (N, n): A x_k from the samples
     S = cost.R + B.T @ P @ B
-    target = np.linalg.solve(S, B.T @ P @ Ax.T).T  # (N, m): K_{j+1} x_k
+    target = np.asarray(np.linalg.solve(S, B.T @ P @ Ax.T), dtype=float).T  # (N, m): K_{j+1} x_k
     KT = _lstsq(data.x, target, "policy improvement (18)", rank_rtol)
     return KT.T
 
@@ -531,7 +531,7 @@ def _input_matrix(system: DiscreteTimeSystem) -> FloatArray:
 
 def _greedy(cost: QuadraticCost, B: FloatArray, P: FloatArray, A: FloatArray) -> FloatArray:
     """(18): K = (R + B^T P B)^{-1} B^T P A."""
-    return np.linalg.solve(cost.R + B.T @ P @ B, B.T @ P @ A)
+    return np.asarray(np.linalg.solve(cost.R + B.T @ P @ B, B.T @ P @ A), dtype=float)
 
 
 def _check_value(P: FloatArray, opts: LQROptions, j: int, what: str) -> None:
@@ -556,7 +556,7 @@ def _check_evaluated(P: FloatArray, j: int, what: str) -> None:
 def _rel_change(P_new: FloatArray, P_old: FloatArray | None) -> float:
     if P_old is None:
         return np.inf
-    return float(np.linalg.norm(P_new - P_old) / max(np.linalg.norm(P_new), 1e-300))
+    return float(np.linalg.norm(P_new - P_old) / max(float(np.linalg.norm(P_new)), 1e-300))
 
 
 def _finish(
@@ -885,7 +885,7 @@ def q_learning(
         _check_value(P, opts, j, "Q-learning")
         _check_evaluated(P, j, "Q-learning")
         Huu, Hux = H[n:, n:], H[n:, :n]
-        K = np.linalg.solve(Huu, Hux)  # K_{j+1} = H_uu^{-1} H_ux
+        K = np.asarray(np.linalg.solve(Huu, Hux), dtype=float)  # K_{j+1} = H_uu^{-1} H_ux
         Ps.append(P)
         Ks.append(K)
         change = _rel_change(P, P_old)
