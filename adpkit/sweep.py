@@ -129,11 +129,11 @@ def run_sweep(
                                    dashboard_address=None)
         client = Client(scheduler or cluster)
         try:
-            futs = [client.submit(_run_point, *a, pure=False) for a in args]
-            labels = {f.key: p for f, p in zip(futs, todo, strict=True)}
-            for i, f in enumerate(dask_completed(futs), 1):
-                f.result()
-                done(i, labels[f.key])
+            dask_futs = [client.submit(_run_point, *a, pure=False) for a in args]
+            labels = {df.key: p for df, p in zip(dask_futs, todo, strict=True)}
+            for i, df in enumerate(dask_completed(dask_futs), 1):
+                df.result()
+                done(i, labels[df.key])
         finally:
             client.close()
             if cluster is not None:

@@ -145,8 +145,12 @@ def write_run_folder(
         (tmp / "config.json").write_text(
             json.dumps({"experiment": name, "seed": seed, "config": _jsonable(config)}, indent=2)
         )
+        # allow_pickle is numpy's default, passed explicitly so that type checkers do not match
+        # the **arrays mapping against that bool parameter
         np.savez_compressed(
-            tmp / "arrays.npz", **{k: np.asarray(v) for k, v in result.arrays.items()}
+            tmp / "arrays.npz",
+            allow_pickle=True,
+            **{k: np.asarray(v) for k, v in result.arrays.items()},
         )
         for fig_name, fig in figures.items():
             fig.savefig(tmp / f"{fig_name}.png", dpi=110, bbox_inches="tight")
