@@ -79,10 +79,12 @@ def weight_history(
     *,
     title: str,
     xlabel: str = "k",
+    other_references: Sequence[float] | None = None,
 ) -> Any:
     """Learned weights against time: the first ``len(labels)`` weights with their exact values
-    (dashed) on top, the remaining (higher-order) weights on a symlog axis below, so that a large
-    transient of the small weights does not hide the main ones. Returns the Figure."""
+    (dashed; ``other_references`` dotted) on top, the remaining (higher-order) weights on a
+    symlog axis below, so that a large transient of the small weights does not hide the main
+    ones. Returns the Figure."""
     plt = pyplot()
     W = np.asarray(W).reshape(len(k), -1)
     n_main = len(labels)
@@ -92,6 +94,15 @@ def weight_history(
     for i, label in enumerate(labels):
         (line,) = ax.plot(k, W[:, i], label=label)
         ax.axhline(references[i], color=line.get_color(), ls="--", lw=0.9)
+        if other_references is not None:
+            ax.axhline(other_references[i], color=line.get_color(), ls=":", lw=1.2)
+    # robust limits: short transients beyond the 1st/99th percentiles are clipped, not rescaled
+    vals = np.concatenate([np.nanpercentile(W[:, :n_main], [1, 99]), np.asarray(references)])
+    if other_references is not None:
+        vals = np.concatenate([vals, np.asarray(other_references)[:n_main]])
+    lo, hi = float(vals.min()), float(vals.max())
+    pad = 0.1 * max(hi - lo, 1e-12)
+    ax.set_ylim(lo - pad, hi + pad)
     ax.set(ylabel="main weights", title=title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)

@@ -186,7 +186,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
 
 
 def plot(result: Result) -> dict:
-    from adpkit.plots import pyplot
+    from adpkit.plots import pyplot, weight_history
 
     plt = pyplot()
     a = result.arrays
@@ -197,17 +197,9 @@ def plot(result: Result) -> dict:
          "critic_weights"),
         ("W_A", a["K_lin"], a["W_A_hdp"], ["x1", "x2"], "Actor weights", "actor_weights"),
     ):
-        fig, ax = plt.subplots(figsize=(6, 4))
-        n = len(names)
-        for i, name in enumerate(names):
-            (ln,) = ax.plot(k, a[key][:, i], label=f"{key} {name}")
-            ax.axhline(ref[i], color=ln.get_color(), ls="--", lw=0.9)
-            ax.axhline(hdp_w[i], color=ln.get_color(), ls=":", lw=1.2)
-        ax.plot(k, a[key][:, n:], color="0.7", lw=0.5)
-        ax.set(xlabel="k", ylabel=key,
-               title=f"{title} (dashed: linearized DARE, dotted: HDP known f, g)")
-        ax.legend(fontsize=8)
-        figs[fname] = fig
+        figs[fname] = weight_history(
+            k, a[key], [f"{key} {name}" for name in names], ref, other_references=hdp_w,
+            title=f"{title} (dashed: linearized DARE, dotted: HDP known f, g)")
     fig, axs = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
     axs[0].plot(k, a["x"])
     axs[0].set(ylabel="x", title="Online learning run: states (resets) and control")
