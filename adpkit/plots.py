@@ -97,7 +97,9 @@ def weight_history(
         if other_references is not None:
             ax.axhline(other_references[i], color=line.get_color(), ls=":", lw=1.2)
     # robust limits: short transients beyond the 1st/99th percentiles are clipped, not rescaled
-    vals = np.concatenate([np.nanpercentile(W[:, :n_main], [1, 99]), np.asarray(references)])
+    vals = np.concatenate(
+        [np.nanpercentile(W[:, :n_main], [1, 99]), W[0, :n_main], np.asarray(references)]
+    )
     if other_references is not None:
         vals = np.concatenate([vals, np.asarray(other_references)[:n_main]])
     lo, hi = float(vals.min()), float(vals.max())
