@@ -49,7 +49,7 @@ import dataclasses
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -436,9 +436,10 @@ class OnlineRegulator:
             return flat(np.broadcast_to(np.asarray(a, dtype=float), batch + (dim,)))[act]
 
         old = [flat(a) for a in (state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c)]
+        x_a, W_c_a, W_A_a, X_a, Y_a, E_c_a = (a[act] for a in old)
         with np.errstate(over="ignore", invalid="ignore"):
             x_new, W_c, W_A, X, Y, E_c, u, r, x_next, e_a, updated = self._advance(
-                state.k, *(a[act] for a in old), state.n_filled, ext(noise, self.m),
+                state.k, x_a, W_c_a, W_A_a, X_a, Y_a, E_c_a, state.n_filled, ext(noise, self.m),
                 ext(reset, self.n), check=False)
             bad_x = _bad_rows(x_next, 1, opt.state_bound)
             bad_w = (_bad_rows(W_c, 1, opt.weight_bound) | _bad_rows(W_A, 1, opt.weight_bound)
@@ -464,13 +465,13 @@ class OnlineRegulator:
                 f"{state.k}")
             div[b], step[b] = True, state.k + 1
         info: list[FloatArray | None] = []
-        for part, dim in ((u, (self.m,)), (r, ()), (x_next, (self.n,)),
-                          (e_a, (self.m,))):
-            if part is None:
+        for out_part, dim in ((u, (self.m,)), (r, ()), (x_next, (self.n,)),
+                              (e_a, (self.m,))):
+            if out_part is None:
                 info.append(None)
                 continue
             full = np.full((B,) + dim, np.nan)
-            full[good] = part[~bad]
+            full[good] = out_part[~bad]
             info.append(full.reshape(batch + dim))
         shape = [a.shape for a in (state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c)]
         xs, Wcs, WAs, Xs, Ys, Es = (a.reshape(s) for a, s in zip(new, shape, strict=True))
@@ -586,11 +587,10 @@ class OnlineRegulator:
         from adpkit.systems.linear import DiscreteLinearSystem
 
         opt = self.options
-        fits = (isinstance(self.system, DiscreteLinearSystem) and self._default_g
-                and isinstance(self.phi, PolynomialBasis)
-                and isinstance(self.sigma, PolynomialBasis)
-                and type(self.cost) is QuadraticCost and opt.solver == "lstsq")
-        if not fits:
+        system, phi, sigma = self.system, self.phi, self.sigma
+        if not (isinstance(system, DiscreteLinearSystem) and self._default_g
+                and isinstance(phi, PolynomialBasis) and isinstance(sigma, PolynomialBasis)
+                and type(self.cost) is QuadraticCost and opt.solver == "lstsq"):
             raise InvalidParameterError(
                 "backend='numba' supports a DiscreteLinearSystem with the default g, "
                 "PolynomialBasis critic and actor, a QuadraticCost and solver='lstsq'; got "
@@ -615,9 +615,9 @@ class OnlineRegulator:
         step, what, val = np.full(B, -1), np.zeros(B, np.int64), np.zeros(B)
         filled = np.zeros(B, np.int64)
         R = np.asarray(self.cost.R, float)
-        kernel(np.asarray(self.system.A, float), np.asarray(self.system.B, float),
+        kernel(np.asarray(system.A, float), np.asarray(system.B, float),
                np.asarray(self.cost.Q, float), R, np.linalg.inv(R),
-               self.phi.exponents, self.sigma.exponents,
+               phi.exponents, sigma.exponents,
                state.x.reshape(B, n).copy(), state.W_c.reshape(B, L).copy(),
                state.W_A.reshape(B, La, m).copy(), nz, rs, int(opt.reset_every),
                float(opt.alpha_c), float(opt.alpha_a), float(opt.rcond),
@@ -628,11 +628,11 @@ class OnlineRegulator:
         bad = np.flatnonzero(step > 0)
         bad = bad[np.argsort(step[bad], kind="stable")]
         if bad.size and opt.on_divergence == "raise":
-            b = int(bad[0])
-            what_b, bound = names[int(what[b])]
+            b0 = int(bad[0])
+            what_b, bound = names[int(what[b0])]
             raise DivergenceError(
-                f"online regulator diverged at step {int(step[b])}: max |{what_b}| = "
-                f"{val[b]:.3g} exceeds {bound:g} (or is not finite); check that the initial "
+                f"online regulator diverged at step {int(step[b0])}: max |{what_b}| = "
+                f"{val[b0]:.3g} exceeds {bound:g} (or is not finite); check that the initial "
                 "actor is stabilizing, j >= L and the excitation (seed-spec III notes 1-2), "
                 "or lower alpha_a")
         diagnostics = []
@@ -674,14 +674,16 @@ class OnlineRegulator:
         draws = [self.draw_excitation(T, r) for r in rngs]
         out: list[FloatArray | None] = []
         for i in range(2):
-            if draws[0][i] is None:
+            # every learner draws the same kinds of excitation (the same options)
+            parts = [p for d in draws if (p := d[i]) is not None]
+            if not parts:
                 out.append(None)
                 continue
-            a = np.stack([d[i] for d in draws], axis=1)  # (time, B, dim)
+            a = np.stack(parts, axis=1)  # (time, B, dim)
             out.append(a.reshape(a.shape[:1] + batch + a.shape[2:]))
         return out[0], out[1]
 
-    def with_options(self, **changes: object) -> OnlineRegulator:
+    def with_options(self, **changes: Any) -> OnlineRegulator:
         """A copy of this learner with some options replaced."""
         return OnlineRegulator(self.system, self.cost, self.phi, self.sigma, g=self.g,
                                options=dataclasses.replace(self.options, **changes))
@@ -689,8 +691,9 @@ class OnlineRegulator:
 
 def _bad_rows(a: FloatArray, n_batch: int, bound: float) -> np.ndarray:
     """Per learner (the first ``n_batch`` axes): max |a| not finite or above ``bound``."""
-    flat = np.abs(a).reshape(a.shape[:n_batch] + (int(np.prod(a.shape[n_batch:])),))
-    big = np.max(flat, axis=-1) if flat.shape[-1] else np.zeros(a.shape[:n_batch])
+    n_per = int(np.prod(a.shape[n_batch:]))
+    flat = np.abs(a).reshape(a.shape[:n_batch] + (n_per,))
+    big = np.max(flat, axis=-1) if n_per else np.zeros(a.shape[:n_batch])
     return ~np.isfinite(big) | (big > bound)
 
 
