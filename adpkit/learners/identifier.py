@@ -342,7 +342,7 @@ class NNIdentifier:
         lams[0] = lam
         Wid = None if W_ideal is None else self._W(W_ideal)
         lyap = None if Wid is None else np.empty(E * T + 1)
-        if lyap is not None:
+        if lyap is not None and Wid is not None:
             lyap[0] = self.lyapunov(IdentifierState(W, lam, xt if first_cont else 0 * xt,
                                                     None, k), Wid)
         for e in range(E):
@@ -354,7 +354,7 @@ class NNIdentifier:
                 k += 1
                 i = e * T + t
                 xts[i], lams[i + 1] = xt, lam
-                if lyap is not None:
+                if lyap is not None and Wid is not None:
                     lyap[i + 1] = self.lyapunov(IdentifierState(W, lam, xt, None, k), Wid)
         final = IdentifierState(W, lam, xt, Xn[-1].copy(), k)
         return IdentifierFit(final, xts, np.linalg.norm(xts, axis=1), lams, lyap)

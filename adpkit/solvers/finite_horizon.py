@@ -69,6 +69,7 @@ from adpkit.bases.polynomial import PolynomialBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import (
+    AdpkitError,
     BackwardEscapeError,
     InsufficientExcitationError,
     InvalidParameterError,
@@ -322,7 +323,9 @@ class _Problem:
     def rhs_tensor(self, t: float, w: FloatArray) -> FloatArray:
         """Eq. (17) with the precomputed tensor: -Bproj w + T(w, w) - Dproj; O(L^3)."""
         self.n_calls += 1
-        return -self.Bproj @ w + self.T2 @ np.outer(w, w).ravel() - self.Dproj  # type: ignore[union-attr]
+        if self.T2 is None:
+            raise AdpkitError("internal error: rhs_tensor called before build_tensor")
+        return -self.Bproj @ w + self.T2 @ np.outer(w, w).ravel() - self.Dproj
 
     def hamiltonian(self, x: FloatArray, w: FloatArray, *, mesh: bool = False) -> FloatArray:
         """H(x, grad(sigma)^T w, u*, d*) at states x (..., n) (or at the mesh, cached)."""
@@ -681,8 +684,8 @@ class FastFeedback:
             G = (s ** self._kpow) @ self._gcoef_flat[j]  # (n M,)
             return G.reshape(self.n_states, -1) @ m.T if x.ndim == 1 else (
                 m @ G.reshape(self.n_states, -1).T)
-        seg, s = self._segment(tt)
-        sp = s[..., None] ** self._kpow
+        seg, s_seg = self._segment(tt)
+        sp = s_seg[..., None] ** self._kpow
         return np.einsum("...k,...kim,...m->...i", sp, self._gcoef[seg], m)
 
     def __call__(self, x: ArrayLike, t: ArrayLike) -> FloatArray:

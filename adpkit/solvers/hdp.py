@@ -41,6 +41,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_option, check_positive
@@ -434,7 +435,8 @@ def _gradient_actor(
     W = W_A.copy()
     for _ in range(opts.actor_iter):
         U = Sig @ W
-        if interp is not None and np.all((U >= lo_u) & (U <= hi_u)):
+        if (interp is not None and lo_u is not None and hi_u is not None
+                and np.all((U >= lo_u) & (U <= hi_u))):
             e_a = U + interp(U)
         else:
             e_a = U + h(X, U)  # eq. (18)
@@ -471,7 +473,10 @@ def _chebyshev_h(
         approx = np.polynomial.chebyshev.chebval(tm, coef, tensor=True)  # (N, n-1)
         err = float(np.max(np.abs(approx - H[:, n:])))
         if err <= rel_tol * max(1.0, float(np.max(np.abs(H)))):
-            return lambda U, c=coef: np.polynomial.chebyshev.chebval(
-                (U[:, 0] - mid) / half, c, tensor=False
-            )[:, None]
+
+            def interpolant(U: FloatArray, c: NDArray[Any] = coef) -> FloatArray:
+                h_U = np.polynomial.chebyshev.chebval((U[:, 0] - mid) / half, c, tensor=False)
+                return np.asarray(h_U, dtype=float)[:, None]
+
+            return interpolant
     return None
