@@ -75,11 +75,11 @@ def weight_history(
     k: np.ndarray,
     W: np.ndarray,
     labels: Sequence[str],
-    references: Sequence[float],
+    references: Sequence[float] | np.ndarray,
     *,
     title: str,
     xlabel: str = "k",
-    other_references: Sequence[float] | None = None,
+    other_references: Sequence[float] | np.ndarray | None = None,
 ) -> Any:
     """Learned weights against time: the first ``len(labels)`` weights with their exact values
     (dashed; ``other_references`` dotted) on top, the remaining (higher-order) weights on a

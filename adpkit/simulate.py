@@ -40,6 +40,14 @@ class Trajectory:
     stage_costs: FloatArray | None
     accumulated_cost: FloatArray | None
 
+    def require_costs(self) -> tuple[FloatArray, FloatArray]:
+        """(stage_costs, accumulated_cost); raises InvalidParameterError if no cost was given."""
+        if self.stage_costs is None or self.accumulated_cost is None:
+            raise InvalidParameterError(
+                "this Trajectory has no costs: simulate it with a cost (cost=...)"
+            )
+        return self.stage_costs, self.accumulated_cost
+
 
 def linear_policy(K: ArrayLike) -> Policy:
     """u = -K x as a :data:`Policy`."""

@@ -91,8 +91,8 @@ def _attenuation(result: HinfPIResult, rtac: RTAC, cost, cfg: Config):  # type: 
         cost, n_samples=cfg.n_samples, disturbance=d_of, rtol=1e-9, atol=1e-11,
     )
     t = traj.t
-    num = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(t) * (traj.stage_costs[1:]
-                                                               + traj.stage_costs[:-1]))])
+    r = traj.require_costs()[0]
+    num = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(t) * (r[1:] + r[:-1]))])
     dd = (amp * np.sin(t) * np.exp(-t)) ** 2
     den = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(t) * (dd[1:] + dd[:-1]))])
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -21,7 +21,7 @@ import numpy as np
 from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.experiments.base import Check, Experiment, Result, register
-from adpkit.learners.identifier import NNIdentifier
+from adpkit.learners.identifier import IdentifierFit, NNIdentifier
 from adpkit.mesh import grid_mesh
 from adpkit.oracles.riccati import dare
 from adpkit.simulate import linear_policy, simulate
@@ -72,33 +72,34 @@ def mesh(half: float, per_axis: int) -> np.ndarray:
 
 
 def exploration_data(
-    system: DiscreteTimeSystem, config: object, rng: np.random.Generator
+    system: DiscreteTimeSystem, config: Config, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Short episodes x0 ~ U[-r, r]^2, u = gain x + U[-noise, noise] (batched over episodes)."""
     c = config
-    E, T = int(c.n_episodes), int(c.episode_length)  # type: ignore[attr-defined]
-    x = rng.uniform(-c.explore_x_range, c.explore_x_range, (E, 2))  # type: ignore[attr-defined]
-    gain = np.asarray(c.explore_gain, float)  # type: ignore[attr-defined]
+    E, T = int(c.n_episodes), int(c.episode_length)
+    x = rng.uniform(-c.explore_x_range, c.explore_x_range, (E, 2))
+    gain = np.asarray(c.explore_gain, float)
     X, U, Xn = np.empty((E, T, 2)), np.empty((E, T, 1)), np.empty((E, T, 2))
     for k in range(T):
-        u = (x @ gain)[:, None] + rng.uniform(-c.explore_u_noise, c.explore_u_noise, (E, 1))  # type: ignore[attr-defined]
+        u = (x @ gain)[:, None] + rng.uniform(-c.explore_u_noise, c.explore_u_noise, (E, 1))
         X[:, k], U[:, k] = x, u
         x = system.step(x, u)
         Xn[:, k] = x
     return X.reshape(-1, 2), U.reshape(-1, 1), Xn.reshape(-1, 2)
 
 
-def identify(system: DiscreteTimeSystem, config: object, rng: np.random.Generator):  # type: ignore[no-untyped-def]
+def identify(
+    system: DiscreteTimeSystem, config: Config, rng: np.random.Generator
+) -> tuple[NNIdentifier, IdentifierFit, np.ndarray, np.ndarray, np.ndarray]:
     """Identifier + fit on exploration data; returns (identifier, fit, X, U, Xn)."""
     c = config
     ident = NNIdentifier.random(
-        2, 1, rng, n_hidden=c.n_hidden, scale=c.input_scale, activation=c.activation,  # type: ignore[attr-defined]
-        alpha_s=c.alpha_s, beta_s=c.beta_s, C_s=c.C_s, lambda0=c.lambda0,  # type: ignore[attr-defined]
+        2, 1, rng, n_hidden=c.n_hidden, scale=c.input_scale, activation=c.activation,
+        alpha_s=c.alpha_s, beta_s=c.beta_s, C_s=c.C_s, lambda0=c.lambda0,
     )
     X, U, Xn = exploration_data(system, config, rng)
-    lms = c.identifier_method == "lms"  # type: ignore[attr-defined]
-    fit = ident.fit(X, U, Xn, n_epochs=c.n_epochs if lms else 1,  # type: ignore[attr-defined]
-                    method=c.identifier_method)  # type: ignore[attr-defined]
+    lms = c.identifier_method == "lms"
+    fit = ident.fit(X, U, Xn, n_epochs=c.n_epochs if lms else 1, method=c.identifier_method)
     return ident, fit, X, U, Xn
 
 
@@ -139,9 +140,9 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "W_A2": float(res_id.W_A[1, 0]),
         "hdp_converged": float(res_id.converged),
         "hdp_iterations": float(res_id.n_iter),
-        "cost_nn": float(J_nn.accumulated_cost.mean()),
-        "cost_dare": float(J_dare.accumulated_cost.mean()),
-        "cost_ratio": float(J_nn.accumulated_cost.mean() / J_dare.accumulated_cost.mean()),
+        "cost_nn": float(J_nn.require_costs()[1].mean()),
+        "cost_dare": float(J_dare.require_costs()[1].mean()),
+        "cost_ratio": float(J_nn.require_costs()[1].mean() / J_dare.require_costs()[1].mean()),
         "known_K_error": float(np.max(np.abs(res_true.W_A[:2, 0] - K_dare))),
         "known_p_error": float(np.max(np.abs(res_true.W_V[:3] - p_dare))),
         "known_higher_order_max": float(

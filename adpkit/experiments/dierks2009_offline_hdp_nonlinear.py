@@ -67,7 +67,8 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     x0 = np.asarray(c.x0, float)
     tr_id = simulate(system, lambda x, k: res_id.policy(x), x0, c.n_steps, cost)
     tr_kn = simulate(system, lambda x, k: res_kn.policy(x), x0, c.n_steps, cost)
-    cost_id, cost_kn = float(J_id.accumulated_cost.mean()), float(J_kn.accumulated_cost.mean())
+    cost_id = float(J_id.require_costs()[1].mean())
+    cost_kn = float(J_kn.require_costs()[1].mean())
     metrics = {
         "ident_error_final": float(fit.error_norm[-T:].mean()),
         "ident_error_ratio": float(fit.error_norm[-T:].mean() / fit.error_norm[:100].mean()),

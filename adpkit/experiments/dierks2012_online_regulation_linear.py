@@ -19,6 +19,7 @@ from adpkit.learners.online_regulator import (
     initial_actor_weights,
 )
 from adpkit.oracles import dare
+from adpkit.systems.linear import as_linear_dt
 
 SLIDE_WC = (1.5071, 2.0097, 3.7886)
 SLIDE_WA = (0.6208, 1.2586)
@@ -48,9 +49,11 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         reset_low=-config.reset_box, reset_high=config.reset_box, noise_std=config.noise_std))
     x0 = rng.uniform(-config.reset_box, config.reset_box, 2)
     res = reg.run(x0, config.n_steps, rng, W_A0=initial_actor_weights(config.u0, 12))
-    sol = dare(reg.system.A, reg.system.B, reg.cost.Q, reg.cost.R)
+    plant = as_linear_dt(reg.system)
+    sol = dare(plant.A, plant.B, reg.cost.Q, reg.cost.R)
     Wc_star = np.array([sol.P[0, 0], 2 * sol.P[0, 1], sol.P[1, 1]])
     WA_star = -sol.K[0]
+    states, inputs, W_c_hist, W_A_hist = res.require_history()
     Wc, WA = res.W_c, res.W_A[:, 0]
     metrics = {
         "Wc_1": float(Wc[0]), "Wc_2": float(Wc[1]), "Wc_3": float(Wc[2]),
@@ -64,8 +67,8 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     }
     return Result(
         metrics=metrics,
-        arrays={"k": np.arange(config.n_steps + 1), "W_c": res.W_c_hist,
-                "W_A": res.W_A_hist[..., 0], "x": res.states, "u": res.inputs[:, 0],
+        arrays={"k": np.arange(config.n_steps + 1), "W_c": W_c_hist,
+                "W_A": W_A_hist[..., 0], "x": states, "u": inputs[:, 0],
                 "Wc_star": Wc_star, "WA_star": WA_star},
         notes=[
             "x0, j, run length and excitation are UNKNOWN in the source; defaults: x0 uniform "

@@ -32,7 +32,7 @@ import numpy as np
 
 from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
-from adpkit.errors import DivergenceError
+from adpkit.errors import AdpkitError, DivergenceError
 from adpkit.experiments.base import Check, Experiment, Result, register
 from adpkit.experiments.dierks2012_online_regulation_linear import Config as LinearConfig
 from adpkit.learners.online_regulator import (
@@ -77,7 +77,7 @@ class Config(LinearConfig):
 def _accumulated_cost(system, cost, W_A, sigma, x0s, T) -> np.ndarray:  # type: ignore[no-untyped-def]
     """Accumulated cost of u = W_A^T sigma(x) from each x0 (N,), +inf where it diverges."""
     try:
-        return simulate(system, lambda x, k: sigma(x) @ W_A, x0s, T, cost).accumulated_cost
+        return simulate(system, lambda x, k: sigma(x) @ W_A, x0s, T, cost).require_costs()[1]
     except DivergenceError:
         return np.full(len(x0s), np.inf)
 
@@ -99,7 +99,12 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     x0 = np.stack([r.uniform(-c.reset_box, c.reset_box, 2) for r in rngs])
     W_A0 = initial_actor_weights(c.u0, sigma.n_features)
     res = reg.run(x0, c.n_steps, rngs, W_A0=W_A0)
-    ok = np.flatnonzero(~res.diverged)
+    diverged, diverged_step = res.diverged, res.diverged_step
+    if diverged is None or diverged_step is None:
+        raise AdpkitError("internal error: a run with on_divergence='freeze' recorded no "
+                          "divergence flags")
+    states, inputs, W_c_hist, W_A_hist = res.require_history()
+    ok = np.flatnonzero(~diverged)
     if ok.size == 0:
         raise DivergenceError("every online learner diverged: " + "; ".join(res.diagnostics))
     rep = int(ok[0])  # the learner drawn in the figures
@@ -112,9 +117,9 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     # accumulated cost from a common set of initial states
     x0s = rng.uniform(-c.cost_box, c.cost_box, (c.n_cost_states, 2))
     T = c.cost_horizon
-    J_hdp = simulate(system, lambda x, k: H.policy(x), x0s, T, cost).accumulated_cost
+    J_hdp = simulate(system, lambda x, k: H.policy(x), x0s, T, cost).require_costs()[1]
     J_u0 = _accumulated_cost(system, cost, W_A0, sigma, x0s, T)
-    J_lin = simulate(system, linear_policy(lin.K), x0s, T, cost).accumulated_cost
+    J_lin = simulate(system, linear_policy(lin.K), x0s, T, cost).require_costs()[1]
     J_on = np.stack([_accumulated_cost(system, cost, res.W_A[b], sigma, x0s, T) for b in ok])
     ratio = J_on.mean(axis=1) / J_hdp.mean()  # per healthy learner
 
@@ -173,11 +178,11 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         f"x0 = {list(c.x0_plot)} is not from the source",
     ]
     arrays = {
-        "k": np.arange(c.n_steps + 1), "W_c": res.W_c_hist[:, rep],
-        "W_A": res.W_A_hist[:, rep, :, 0], "x": res.states[:, rep], "u": res.inputs[:, rep, 0],
+        "k": np.arange(c.n_steps + 1), "W_c": W_c_hist[:, rep],
+        "W_A": W_A_hist[:, rep, :, 0], "x": states[:, rep], "u": inputs[:, rep, 0],
         "p_lin": p_lin, "K_lin": K_lin, "W_V_hdp": H.W_V, "W_A_hdp": H.W_A[:, 0],
         "W_c_final": res.W_c, "W_A_final": res.W_A[..., 0], "cost_states": x0s,
-        "diverged": res.diverged, "diverged_step": res.diverged_step,
+        "diverged": diverged, "diverged_step": diverged_step,
         "cost_online_per_learner": J_on.mean(axis=1), "cost_hdp_per_state": J_hdp,
         **{f"traj_{n}": t.states for n, t in tr.items()},
         **{f"u_{n}": t.inputs[:, 0] for n, t in tr.items()},

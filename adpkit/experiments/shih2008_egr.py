@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from adpkit.errors import AdpkitError
 from adpkit.experiments.base import Check, Experiment, Result, register
 from adpkit.learners.engine_controller import (
     ClosedLoopRun,
@@ -108,7 +109,10 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     cov_alone, cov_both = cov(alone.heat_release), cov(both.heat_release)
     # observer errors e = x - x^, e_y = y - y^ (controlled run "both"), normalized
     e_x = both.states[:-1] - both.estimates[:-1]
-    e_y = both.heat_release - both.output_estimates
+    y_hat = both.output_estimates
+    if y_hat is None:
+        raise AdpkitError("internal error: run_closed_loop recorded no output estimates")
+    e_y = both.heat_release - y_hat
     y_mean_u = float(np.mean(unc.heat_release[a:]))
     y_star = float(eng.heat_release(xs))
     ar1 = np.array([eng.AF * config.noise, eng.MF * config.noise]) / np.sqrt(1.0 - eng.F**2)
@@ -165,7 +169,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "y_uncontrolled": unc.heat_release, "y_controlled": both.heat_release,
         "y_controller_alone": alone.heat_release, "y_enrichment_alone": unc_rich.heat_release,
         "u": both.inputs, "u_controller_alone": alone.inputs, "states": both.states,
-        "estimates": both.estimates, "y_hat": both.output_estimates,
+        "estimates": both.estimates, "y_hat": y_hat,
         "weight_norms": both.weight_norms, "switch_on": np.array(on),
         "operating_point": xs, "MF": np.array(eng.MF),
     }

@@ -223,6 +223,15 @@ class OnlineRegulatorResult:
         """How many learners of the batch diverged (and were frozen)."""
         return 0 if self.diverged is None else int(np.count_nonzero(self.diverged))
 
+    def require_history(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(states, inputs, W_c_hist, W_A_hist); raises InvalidParameterError if not recorded."""
+        if (self.states is None or self.inputs is None or self.W_c_hist is None
+                or self.W_A_hist is None):
+            raise InvalidParameterError(
+                "this run recorded no histories: call OnlineRegulator.run with record=True"
+            )
+        return self.states, self.inputs, self.W_c_hist, self.W_A_hist
+
 
 class OnlineRegulator:
     """Dierks-Jagannathan online regulator: critic (23)-(27) and actor (28)-(31).
