@@ -27,6 +27,7 @@ test: $(VENV)/.test-installed
 
 lint: $(VENV)/.test-installed
 	$(BIN)/ruff check adpkit tests benchmarks examples
+	$(BIN)/mypy adpkit
 
 bench: $(VENV)/.test-installed  ## every benchmark table (bench extra is in the test install)
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done
