@@ -11,7 +11,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --upgrade pip >/dev/null
 
 $(VENV)/.demo-installed: $(BIN)/python pyproject.toml Makefile
-	$(BIN)/python -m pip install -e '.[plots,progress]'
+	$(BIN)/python -m pip install -e '.[plots,progress,bench]'
 	touch $@
 
 $(VENV)/.test-installed: $(BIN)/python pyproject.toml Makefile
