@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from adpkit._progress import progress
 from adpkit._validation import check_option
 from adpkit.errors import missing_dependency
 
@@ -106,7 +107,8 @@ def run_sweep(
 
     args = [(name, quick, p, str(root / p.label), plots) for p in todo]
     if engine == "serial":
-        for i, (a, p) in enumerate(zip(args, todo, strict=True), 1):
+        pairs = zip(args, todo, strict=True)
+        for i, (a, p) in enumerate(progress(pairs, total=len(todo), desc=name), 1):
             _run_point(*a)
             done(i, p)
     elif engine == "processes":

@@ -53,6 +53,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_last_axis, check_option, check_positive
 from adpkit.bases.base import Basis
@@ -577,7 +578,7 @@ class OnlineRegulator:
         if record:
             Xs[0], Wc[0], WA[0] = state.x, state.W_c, state.W_A  # type: ignore[index]
         every = self.options.reset_every
-        for k in range(T):
+        for k in progress(range(T), total=T, desc="online regulator"):
             rs = resets[(k + 1) // every - 1] if resets is not None and (k + 1) % every == 0 \
                 else None
             state, info = self.update(state, None if noise is None else noise[k], rs)

@@ -30,6 +30,7 @@ from typing import Literal
 
 import numpy as np
 
+from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_last_axis, check_positive
 from adpkit.bases.base import Basis
@@ -178,7 +179,7 @@ class OnlineTracker:
         th_h, wc_h, wa_h = np.empty((T + 1, Ld, m)), np.empty((T + 1, L)), np.empty((T + 1, La, m))
         xs[0], th_h[0], wc_h[0], wa_h[0] = x, theta, W_ec, W_ea
         filled = 0
-        for k in range(T):
+        for k in progress(range(T), total=T, desc="online tracker"):
             e = self.h(x) - xd[k]
             gx = np.asarray(self.g(x))
             psi = self.psi(xd[k])

@@ -43,6 +43,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_option, check_positive
 from adpkit.bases.base import Basis
@@ -273,7 +274,7 @@ def hdp(
 
     W_V_hist, W_A_hist = [W_V.copy()], [W_A.copy()]
     converged, message, fit_res = False, "", 0.0
-    for i in range(1, opts.max_iter + 1):
+    for i in progress(range(1, opts.max_iter + 1), total=opts.max_iter, desc="HDP"):
         if actor == "minimize":
             U0 = np.clip(Sig @ W_A, lo_u, hi_u)
             U_star = _bounded_argmin(mdl, cost, critic_basis, W_V, X, Qx, U0, lo_u, hi_u, opts)

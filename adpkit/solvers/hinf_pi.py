@@ -43,6 +43,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_option, check_positive
 from adpkit.bases.base import Basis
@@ -372,7 +373,7 @@ def hinf_policy_iteration(
     message = f"outer loop did not converge in {opt.max_outer} iterations"
     inner_ok = True
     uX = u_pol(X)
-    for j in range(int(opt.max_outer)):
+    for j in progress(range(int(opt.max_outer)), total=int(opt.max_outer), desc="H-inf PI"):
         d_pol = _zero_disturbance(q)
         dX = np.zeros((X.shape[0], q))
         ws: list[FloatArray] = []
