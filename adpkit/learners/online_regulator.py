@@ -29,6 +29,17 @@ Implementation choices (seed-spec III):
   relative cutoff ``rcond``) because X_k^T X_k is badly conditioned when the high-order terms of
   phi are tiny, or by a plain LU solve (``solver="solve"``). With j > L, (26) is read as the
   least-squares solution of X_k^T W = alpha_c E^T - Y^T and (27) holds only in that sense.
+* ``solver="ridge"`` (optional, for throughput; not in the source) replaces the pseudo-inverse
+  of (26) by the Tikhonov-regularized normal equations
+      (X_k^T X_k + lambda I) z = alpha_c E_{c,k}^T - Y_k^T,   W_{c,k+1} = X_k z,
+  i.e. the minimizer of |X_k^T W - (alpha_c E^T - Y^T)|^2 + lambda |W|^2, with
+  lambda = ``ridge`` * trace(X_k^T X_k) (relative to |X_k|_F^2 >= s_max^2, so the filter
+  s / (s^2 + lambda) damps singular values below about sqrt(ridge) * |X_k|_F where the SVD
+  path cuts them at rcond * s_max). One (j x j) SPD solve per step (numpy: a stacked
+  ``np.linalg.solve``; numba: a hand-written Cholesky, with X_k^T X_k updated by one new
+  row per step as the buffer shifts) instead of an SVD. (27) then holds only approximately
+  (the damped directions), and the accuracy on example 1 is measured, not assumed: see
+  ``benchmarks/online_throughput.py``. "lstsq" stays the default (it is what meets B1/B2).
 * The critic starts updating once the buffer holds j transitions; the actor starts once the
   critic has been updated (an actor update against W_c = 0 would drag the initial stabilizing
   actor to zero).
@@ -66,7 +77,8 @@ GFunction = Callable[[FloatArray], FloatArray]
 
 Excitation = Literal["reset", "noise", "both", "none"]
 _EXCITATIONS = ("reset", "noise", "both", "none")
-_SOLVERS = ("lstsq", "solve")
+_SOLVERS = ("lstsq", "solve", "ridge")
+Solver = Literal["lstsq", "solve", "ridge"]
 
 
 @dataclass(frozen=True)
@@ -78,7 +90,13 @@ class OnlineRegulatorOptions:
     alpha_c : critic rate of (26)-(27), 0 <= alpha_c < 1 (slide: 1e-6)
     alpha_a : actor rate of (31) (slide: 0.1)
     j : number of past transitions in (24); None means j = L (III note 1; UNKNOWN in the source)
-    solver : "lstsq" (SVD pseudo-inverse, recommended) or "solve" (LU; only for j = L)
+    solver : "lstsq" (SVD pseudo-inverse, recommended), "solve" (LU; only for j = L) or
+        "ridge" (optional, cheaper: Tikhonov-regularized normal equations of (26), see the
+        module docstring; not the source's update, its accuracy cost is benchmarked)
+    ridge : relative Tikhonov weight of solver "ridge": lambda = ridge * trace(X_k^T X_k)
+        (default 1e-14, not in the source: on example 1, 3000 steps, seeds 0-29, 1e-15 met
+        B1/B2 for 30, 1e-14 for 28, 1e-12 for 20; at 1e-16 the Cholesky of the squared
+        conditioning breaks down and learners diverge; ignored by the other solvers)
     rcond : relative singular-value cutoff of the pseudo-inverse (default 1e-7, not in the
         source: on example 1, 1e-9 and below let the ill-conditioned X_k blow the high-order
         weights up, 1e-6 and above leave them noisier; 1e-7 met B1/B2 for 28 of 30 seeds)
@@ -91,8 +109,9 @@ class OnlineRegulatorOptions:
     backend : "numpy" (default; batched numpy, one vectorized update per step) or "numba"
         (optional extra ``fast``; :meth:`OnlineRegulator.run` only, for a
         :class:`~adpkit.DiscreteLinearSystem` with the default g, polynomial bases, a quadratic
-        cost and solver "lstsq"): each learner's whole run in one compiled loop, learners in
-        parallel threads; the same operations, so the same numbers to rounding
+        cost and solver "lstsq" or "ridge"): each learner's whole run in one compiled loop,
+        learners in parallel threads; the same operations (ridge: a Cholesky instead of
+        numpy's LU of the same SPD system), so the same numbers to rounding
     on_divergence : what a learner that crosses a bound (or goes non-finite) does: "raise"
         (default) stops the whole run with :class:`DivergenceError`; "freeze" stops updating
         that learner only (its state stays at the last good step), records the step and the
@@ -102,8 +121,9 @@ class OnlineRegulatorOptions:
     alpha_c: float = 1e-6
     alpha_a: float = 0.1
     j: int | None = None
-    solver: Literal["lstsq", "solve"] = "lstsq"
+    solver: Solver = "lstsq"
     rcond: float = 1e-7
+    ridge: float = 1e-14
     excitation: Excitation = "reset"
     reset_every: int = 10
     reset_low: float = -1.0
@@ -124,6 +144,7 @@ class OnlineRegulatorOptions:
         if not np.isfinite(a) or not 0.0 <= a < 1.0:
             raise InvalidParameterError(f"alpha_c must lie in [0, 1), got {self.alpha_c!r}")
         check_positive("rcond", self.rcond)
+        check_positive("ridge", self.ridge)
         check_positive("noise_std", self.noise_std, allow_zero=True)
         check_positive("state_bound", self.state_bound)
         check_positive("weight_bound", self.weight_bound)
@@ -410,7 +431,8 @@ class OnlineRegulator:
         e_a = None
         updated = min(n_filled + 1, self.j) == self.j
         if updated:
-            W_c = critic_update(X, Y, E_c, opt.alpha_c, solver=opt.solver, rcond=opt.rcond)
+            W_c = critic_update(X, Y, E_c, opt.alpha_c, solver=opt.solver, rcond=opt.rcond,
+                                ridge=opt.ridge)
             W_A, e_a = self.actor_update(W_A, x, x_next, W_c, sig=sig)
             if check:
                 self._check(k + 1, W_c, "critic weights", opt.weight_bound)
@@ -600,10 +622,11 @@ class OnlineRegulator:
         system, phi, sigma = self.system, self.phi, self.sigma
         if not (isinstance(system, DiscreteLinearSystem) and self._default_g
                 and isinstance(phi, PolynomialBasis) and isinstance(sigma, PolynomialBasis)
-                and type(self.cost) is QuadraticCost and opt.solver == "lstsq"):
+                and type(self.cost) is QuadraticCost and opt.solver in ("lstsq", "ridge")):
             raise InvalidParameterError(
                 "backend='numba' supports a DiscreteLinearSystem with the default g, "
-                "PolynomialBasis critic and actor, a QuadraticCost and solver='lstsq'; got "
+                "PolynomialBasis critic and actor, a QuadraticCost and solver 'lstsq' or "
+                "'ridge'; got "
                 f"{type(self.system).__name__}, {type(self.phi).__name__}, "
                 f"{type(self.sigma).__name__}, {type(self.cost).__name__}, solver="
                 f"{opt.solver!r}, default g: {self._default_g}; use backend='numpy'")
@@ -631,7 +654,8 @@ class OnlineRegulator:
                state.x.reshape(B, n).copy(), state.W_c.reshape(B, L).copy(),
                state.W_A.reshape(B, La, m).copy(), nz, rs, int(opt.reset_every),
                float(opt.alpha_c), float(opt.alpha_a), float(opt.rcond),
-               float(opt.state_bound), float(opt.weight_bound), j, T, record,
+               opt.solver == "ridge", float(opt.ridge), float(opt.state_bound),
+               float(opt.weight_bound), j, T, record,
                Xs, Us, Wch, WAh, xf, Wcf, WAf, Xf, Yf, Ef, step, what, val, filled)
         names = {1: ("state", opt.state_bound), 2: ("critic weights", opt.weight_bound),
                  3: ("actor weights", opt.weight_bound)}
@@ -713,8 +737,9 @@ def critic_update(
     E_c: FloatArray,
     alpha_c: float,
     *,
-    solver: Literal["lstsq", "solve"] = "lstsq",
+    solver: Solver = "lstsq",
     rcond: float = 1e-7,
+    ridge: float = 1e-14,
 ) -> FloatArray:
     """Critic update (26): W_{c,k+1} = X_k (X_k^T X_k)^{-1} (alpha_c E_{c,k}^T - Y_k^T).
 
@@ -724,7 +749,9 @@ def critic_update(
     Parameters
     ----------
     X : (..., L, j) X_k;  Y : (..., j) Y_k;  E_c : (..., j) E_{c,k};  alpha_c : rate of (27)
-    solver : "lstsq" (SVD pseudo-inverse with relative cutoff ``rcond``) or "solve" (LU, j = L)
+    solver : "lstsq" (SVD pseudo-inverse with relative cutoff ``rcond``), "solve" (LU, j = L)
+        or "ridge": W = X_k z with (X_k^T X_k + lambda I) z = alpha_c E^T - Y^T and
+        lambda = ``ridge`` * trace(X_k^T X_k) (a Tikhonov-damped (26); any j >= 1)
 
     Returns
     -------
@@ -732,6 +759,14 @@ def critic_update(
     """
     XT = np.swapaxes(X, -1, -2)  # (..., j, L)
     rhs = alpha_c * E_c - Y
+    if solver == "ridge":
+        G = XT @ X  # (..., j, j)
+        tr = np.trace(G, axis1=-2, axis2=-1)
+        # an all-zero X_k (tr = 0) gets lambda = 1: any lambda > 0 then gives W = X z = 0
+        lam = np.where(tr > 0.0, ridge * tr, 1.0)
+        G = G + lam[..., None, None] * np.eye(G.shape[-1])
+        z = np.linalg.solve(G, rhs[..., None])  # SPD system, one LAPACK gesv per learner
+        return np.asarray((X @ z)[..., 0], dtype=float)
     if solver == "solve":
         try:
             return np.asarray(np.linalg.solve(XT, rhs[..., None])[..., 0], dtype=float)
@@ -770,7 +805,8 @@ def _numba_kernel() -> Callable[..., None]:
 
     Every learner runs its whole trajectory in one compiled loop (learners in parallel with
     ``prange``), with the same operations as :meth:`OnlineRegulator.update`: the critic (26)
-    is the same SVD pseudo-inverse (LAPACK gesdd, singular values <= rcond * s_max dropped).
+    is the same SVD pseudo-inverse (LAPACK gesdd, singular values <= rcond * s_max dropped),
+    or with ``use_ridge`` the ridge solve by a hand-written Cholesky of X^T X + lambda I.
     """
     try:
         import numba
@@ -792,7 +828,8 @@ def _numba_kernel() -> Callable[..., None]:
 
     @numba.njit(cache=False, parallel=True, fastmath=False)
     def kernel(A, Bm, Q, R, Rinv, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_every,
-               alpha_c, alpha_a, rcond, state_bound, weight_bound, j, T, record,
+               alpha_c, alpha_a, rcond, use_ridge, ridge, state_bound, weight_bound, j, T,
+               record,
                Xs, Us, Wch, WAh, xf, Wcf, WAf, Xf, Yf, Ef, div_step, div_what, div_val,
                n_filled_out):  # type: ignore[no-untyped-def]
         nb, n = x0.shape
@@ -816,6 +853,8 @@ def _numba_kernel() -> Callable[..., None]:
             xn = np.empty(n)
             dV = np.empty(n)
             rhs = np.empty(j)
+            G = np.zeros((j, j))  # X^T X of the current buffer (ridge), kept in step with X
+            Gs = np.empty((j, j))
             filled = 0
             if record:
                 Xs[0, b] = x
@@ -864,24 +903,69 @@ def _numba_kernel() -> Callable[..., None]:
                 Y[0] = r
                 for l_ in range(L):
                     X[l_, 0] = phn[l_] - ph[l_]
+                if use_ridge:
+                    # the shift moves G = X^T X down the diagonal; only row/column 0 is new
+                    for c in range(j - 1, 0, -1):
+                        for c2 in range(j - 1, 0, -1):
+                            G[c, c2] = G[c - 1, c2 - 1]
+                    for c in range(j):
+                        acc = 0.0
+                        for l_ in range(L):
+                            acc += X[l_, 0] * X[l_, c]
+                        G[0, c] = acc
+                        G[c, 0] = acc
                 filled = min(filled + 1, j)
                 WAn = WA
                 Wcn = Wc
                 if filled == j:
-                    # (26): W = pinv(X^T) (alpha_c E_c - Y), SVD with relative cutoff rcond
-                    for c in range(j):
-                        rhs[c] = alpha_c * Ec[c] - Y[c]
-                    U_, sv, Vh = np.linalg.svd(X.T.copy())
-                    cut = rcond * sv[0]
-                    Wcn = np.zeros(L)
-                    for t in range(sv.shape[0]):
-                        if sv[t] > cut:
-                            coef = 0.0
+                    if use_ridge:
+                        # ridge (26): (G + lambda I) z = alpha_c E_c - Y by Cholesky, W = X z
+                        for c in range(j):
+                            rhs[c] = alpha_c * Ec[c] - Y[c]
+                        tr = 0.0
+                        for c in range(j):
+                            tr += G[c, c]
+                        lam = ridge * tr if tr > 0.0 else 1.0  # X = 0: W = 0
+                        for c in range(j):  # lower Cholesky factor of G + lambda I into Gs
+                            for c2 in range(c + 1):
+                                acc = G[c, c2] + (lam if c == c2 else 0.0)
+                                for t in range(c2):
+                                    acc -= Gs[c, t] * Gs[c2, t]
+                                if c == c2:
+                                    Gs[c, c] = np.sqrt(acc) if acc > 0.0 else np.nan
+                                else:
+                                    Gs[c, c2] = acc / Gs[c2, c2]
+                        for c in range(j):  # forward: Gs y = rhs
+                            acc = rhs[c]
+                            for t in range(c):
+                                acc -= Gs[c, t] * rhs[t]
+                            rhs[c] = acc / Gs[c, c]
+                        for c in range(j - 1, -1, -1):  # backward: Gs^T z = y
+                            acc = rhs[c]
+                            for t in range(c + 1, j):
+                                acc -= Gs[t, c] * rhs[t]
+                            rhs[c] = acc / Gs[c, c]
+                        Wcn = np.zeros(L)
+                        for l_ in range(L):
+                            acc = 0.0
                             for c in range(j):
-                                coef += U_[c, t] * rhs[c]
-                            coef /= sv[t]
-                            for l_ in range(L):
-                                Wcn[l_] += Vh[t, l_] * coef
+                                acc += X[l_, c] * rhs[c]
+                            Wcn[l_] = acc
+                    else:
+                        # (26): W = pinv(X^T) (alpha_c E_c - Y), SVD with relative cutoff rcond
+                        for c in range(j):
+                            rhs[c] = alpha_c * Ec[c] - Y[c]
+                        U_, sv, Vh = np.linalg.svd(X.T.copy())
+                        cut = rcond * sv[0]
+                        Wcn = np.zeros(L)
+                        for t in range(sv.shape[0]):
+                            if sv[t] > cut:
+                                coef = 0.0
+                                for c in range(j):
+                                    coef += U_[c, t] * rhs[c]
+                                coef /= sv[t]
+                                for l_ in range(L):
+                                    Wcn[l_] += Vh[t, l_] * coef
                     # (30)-(31) at k+1 with x_k, x_{k+1}, W_{c,k+1}; g = B
                     for i in range(n):
                         dV[i] = 0.0

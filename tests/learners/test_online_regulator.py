@@ -145,8 +145,9 @@ def test_batched_equals_single_learners(case):
         np.testing.assert_allclose(batch.inputs[:, b], one.inputs, rtol=0, atol=1e-10)
 
 
-def _naive_run(x0, n_steps, rng, rcond=1e-7, alpha_c=1e-6, alpha_a=0.1, j=15):
-    """A plain per-step loop of (23)-(31) with np.linalg.lstsq, written independently."""
+def _naive_run(x0, n_steps, rng, rcond=1e-7, alpha_c=1e-6, alpha_a=0.1, j=15, ridge=None):
+    """A plain per-step loop of (23)-(31) with np.linalg.lstsq, written independently
+    (``ridge``: the Tikhonov normal equations of (26), one np.linalg.solve per step)."""
     phi, sig = PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5)
     A, Bm = SYS.A, SYS.B[:, 0]
     resets = rng.uniform(-1, 1, size=(n_steps // 10, 2))
@@ -161,7 +162,11 @@ def _naive_run(x0, n_steps, rng, rcond=1e-7, alpha_c=1e-6, alpha_a=0.1, j=15):
         Yb = np.r_[r, Yb[:-1]]
         filled = min(filled + 1, j)
         if filled == j:
-            Wc = np.linalg.lstsq(Xb.T, alpha_c * Ec - Yb, rcond=rcond)[0]
+            if ridge is None:
+                Wc = np.linalg.lstsq(Xb.T, alpha_c * Ec - Yb, rcond=rcond)[0]
+            else:
+                G = Xb.T @ Xb
+                Wc = Xb @ np.linalg.solve(G + ridge * np.trace(G) * np.eye(j), alpha_c * Ec - Yb)
             ea = s @ WA + 0.5 * Bm @ (phi.jacobian(xn).T @ Wc)
             WA = WA - alpha_a * s * ea / (s @ s + 1)
         Ec = Yb + Wc @ Xb
@@ -292,4 +297,83 @@ def test_numba_backend_gives_the_same_numbers():
     # a setup the kernel does not cover is refused with a clear message
     with pytest.raises(InvalidParameterError, match="backend='numba' supports"):
         example1_learner(OnlineRegulatorOptions(backend="numba"), g=SYS.g).run(
+            [0.1, 0.2], 10, np.random.default_rng(0), W_A0=WA0)
+
+
+# ------------------------------------------------------------------ optional ridge critic solve
+def _ridge_reference(X, Y, E, alpha_c, ridge):
+    """W = X z, (X^T X + ridge tr(X^T X) I) z = alpha_c E - Y, one learner at a time."""
+    out = np.empty(X.shape[:-2] + X.shape[-2:-1])
+    for b in np.ndindex(X.shape[:-2]):
+        G = X[b].T @ X[b]
+        lam = ridge * np.trace(G)
+        out[b] = X[b] @ np.linalg.solve(G + lam * np.eye(G.shape[0]), alpha_c * E[b] - Y[b])
+    return out
+
+
+def test_ridge_critic_update_equals_naive_per_learner_solve():
+    rng = np.random.default_rng(7)
+    for shape, ridge in (((4, 6, 6), 1e-3), ((2, 3, 5, 5), 1e-8), ((4, 3, 6), 1e-6)):
+        X = rng.normal(size=shape)
+        Y, E = rng.normal(size=shape[:-2] + shape[-1:]), rng.normal(size=shape[:-2] + shape[-1:])
+        W = critic_update(X, Y, E, 0.2, solver="ridge", ridge=ridge)
+        np.testing.assert_allclose(W, _ridge_reference(X, Y, E, 0.2, ridge), rtol=1e-10,
+                                   atol=1e-12)
+    # a Tikhonov-damped (26): as ridge -> 0 it tends to the pseudo-inverse solution
+    X = rng.normal(size=(3, 6, 6))
+    Y, E = rng.normal(size=(3, 6)), rng.normal(size=(3, 6))
+    np.testing.assert_allclose(critic_update(X, Y, E, 0.2, solver="ridge", ridge=1e-14),
+                               critic_update(X, Y, E, 0.2), rtol=1e-6, atol=1e-8)
+    # an empty buffer (X = 0) gives W = 0, not a singular solve
+    W0 = critic_update(np.zeros((2, 6, 6)), Y[:2], E[:2], 0.2, solver="ridge")
+    np.testing.assert_array_equal(W0, 0.0)
+
+
+def test_ridge_run_matches_naive_loop_and_meets_b1_b2():
+    x0 = np.array([0.4, -0.8])
+    reg = example1_learner(OnlineRegulatorOptions(solver="ridge"))
+    res = reg.run(x0, 120, np.random.default_rng(5), W_A0=WA0, record=False)
+    Wc, WA = _naive_run(x0, 120, np.random.default_rng(5), ridge=reg.options.ridge)
+    np.testing.assert_allclose(res.W_c, Wc, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(res.W_A[:, 0], WA, rtol=1e-6, atol=1e-8)
+    # the default ridge weight 1e-14 meets Tier B1/B2 on seeds 0-2 (28 of seeds 0-29, as the
+    # pseudo-inverse; benchmarks/online_throughput.py prints the sweep over seeds and weights)
+    rngs = [np.random.default_rng(s) for s in (0, 1, 2)]
+    x0s = np.stack([r.uniform(-1, 1, 2) for r in rngs])
+    _check_b1_b2(reg.run(x0s, 3000, rngs, W_A0=WA0, record=False))
+
+
+def test_ridge_options_are_checked():
+    with pytest.raises(UnknownOptionError, match="solver"):
+        OnlineRegulatorOptions(solver="cholesky")  # type: ignore[arg-type]
+    for bad in (0.0, -1e-12, float("nan")):
+        with pytest.raises(InvalidParameterError, match="ridge"):
+            OnlineRegulatorOptions(solver="ridge", ridge=bad)
+    # any j >= L works with ridge (no square-X_k restriction as for "solve")
+    assert example1_learner(OnlineRegulatorOptions(solver="ridge", j=20)).j == 20
+
+
+def test_numba_ridge_equals_numpy_ridge():
+    pytest.importorskip("numba")  # the kernel compiled for the test above is reused
+    seeds = [20, 21, 22]
+    x0 = np.array([[0.3, -0.2], [0.8, 0.9], [-0.6, 0.4]])
+    W_A0 = np.stack([WA0, initial_actor_weights([-3.0, -3.0], 12), WA0])  # learner 1 diverges
+    runs = {}
+    for backend in ("numpy", "numba"):
+        reg = example1_learner(OnlineRegulatorOptions(on_divergence="freeze", backend=backend,
+                                                      solver="ridge"))
+        runs[backend] = reg.run(x0, 300, [np.random.default_rng(s) for s in seeds], W_A0=W_A0)
+    a, b = runs["numpy"], runs["numba"]
+    np.testing.assert_array_equal(a.diverged, b.diverged)
+    np.testing.assert_array_equal(a.diverged_step, b.diverged_step)
+    # Cholesky (numba, incrementally shifted X^T X) vs LU (numpy) of the same SPD system with
+    # condition up to ~1 / ridge: transient critic weights (up to ~1e2 in the first steps)
+    # agree to ~4e-7 relative, final ones to ~1e-8, actor, states and inputs to ~1e-12
+    np.testing.assert_allclose(b.W_c_hist, a.W_c_hist, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(b.W_c, a.W_c, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(b.W_A_hist, a.W_A_hist, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b.inputs, a.inputs, rtol=0, atol=1e-10)  # NaN where frozen
+    with pytest.raises(InvalidParameterError, match="backend='numba' supports"):
+        example1_learner(OnlineRegulatorOptions(backend="numba", solver="solve")).run(
             [0.1, 0.2], 10, np.random.default_rng(0), W_A0=WA0)
