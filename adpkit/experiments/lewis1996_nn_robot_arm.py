@@ -60,9 +60,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     # true f(x) of the filtered-error dynamics along the NN run vs the learned f^ = W^T sigma
     n = 2
     q, qdot = nn.states[:, :n], nn.states[:, n:]
-    refs = [sinusoidal_reference(float(t)) for t in nn.t]
-    qd_d = np.array([r_[1] for r_ in refs])
-    qdd_d = np.array([r_[2] for r_ in refs])
+    _, qd_d, qdd_d = sinusoidal_reference(nn.t)
     edot = qd_d - qdot
     f_true = (np.einsum("...ij,...j->...i", arm.inertia(q), qdd_d + config.Lambda * edot)
               + np.einsum("...ij,...j->...i", arm.coriolis(q, qdot), qd_d + config.Lambda * nn.e)

@@ -44,9 +44,6 @@ from adpkit.learners.engine_controller import (
 )
 from adpkit.systems.engine import DawEngine, coefficient_of_variation, egr_engine
 
-#: hardware means of the controlled estimation errors at EGR = 18 % (slides; not reproducible)
-HARDWARE_MEAN_ERRORS = {"e_x1": -4.76e-6, "e_x2": 3.09e-6, "e_y": -0.00229}
-
 
 @dataclass(frozen=True)
 class Config:
@@ -65,7 +62,6 @@ class Config:
     n_steps: int = 8000
     switch_on: int = 5242
     discard: int = 100
-    window: int = 500
     alpha_1: float = 0.05
     alpha_2: float = 0.05
     alpha_3: float = 0.05

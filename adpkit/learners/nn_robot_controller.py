@@ -46,10 +46,14 @@ from adpkit.systems.robot_arm import TwoLinkArm
 Desired = Callable[[float], tuple[FloatArray, FloatArray, FloatArray]]
 
 
-def sinusoidal_reference(t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """q_d = [sin t, cos t] (the Selmic-Lewis file), with its first two derivatives."""
+def sinusoidal_reference(t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """q_d = [sin t, cos t] (the Selmic-Lewis file), with its first two derivatives.
+
+    ``t`` scalar gives three (2,) arrays; times of shape (...,) give (..., 2) arrays.
+    """
+    t = np.asarray(t, dtype=float)
     s, c = np.sin(t), np.cos(t)
-    return np.array([s, c]), np.array([c, -s]), np.array([-s, -c])
+    return np.stack([s, c], -1), np.stack([c, -s], -1), np.stack([-s, -c], -1)
 
 
 @dataclass(frozen=True)

@@ -69,3 +69,11 @@ def test_divergence_and_bad_input():
         NNRobotControllerOptions(n_hidden=0)
     with pytest.raises(InvalidParameterError):
         NNRobotControllerOptions(Kv=-1.0)
+
+
+def test_sinusoidal_reference_batched_equals_scalar_calls():
+    t = np.linspace(0.0, 7.0, 13)
+    batched = sinusoidal_reference(t)
+    for i, ti in enumerate(t):
+        for b, s in zip(batched, sinusoidal_reference(float(ti)), strict=True):
+            np.testing.assert_allclose(b[i], s, rtol=0, atol=1e-15)
