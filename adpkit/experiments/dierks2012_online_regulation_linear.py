@@ -74,8 +74,9 @@ def run(config: Config, rng: np.random.Generator) -> Result:
             "x0, j, run length and excitation are UNKNOWN in the source; defaults: x0 uniform "
             "in the reset box, j = L = 15, 3000 steps, state resets every 10 steps uniformly "
             "in [-1, 1]^2 (an addition, not in the source; III note 2)",
-            "pseudo-inverse cutoff rcond = 1e-7 (not in the source); over seeds 0-29 the final "
-            "critic met B1 for 28 of 30 (the misses: high-order weights 0.023 and 0.09)",
+            "pseudo-inverse cutoff rcond = 1e-7 (not in the source); `adpkit sweep "
+            "dierks2012_online_regulation_linear --seeds 0-29` passed all checks for 28 of 30 "
+            "seeds (seeds 23 and 27 miss B1's high-order bound: 0.023 and 0.090)",
             "the slide prints 0.6239 for the first DARE gain, a typo for 0.6329 (A2)",
             "probing noise alone ('noise') diverges with j = L, as in the trials of III note 2",
         ],
