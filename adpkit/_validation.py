@@ -9,6 +9,7 @@ import numpy as np
 
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit.errors import (
+    InvalidParameterError,
     NonFiniteError,
     NotPositiveDefiniteError,
     ShapeError,
@@ -98,8 +99,6 @@ def check_option(name: str, value: Any, valid: Iterable[Any]) -> None:
 
 def check_positive(name: str, value: float, allow_zero: bool = False) -> float:
     """Raise unless ``value`` is a finite positive (or non-negative) number."""
-    from adpkit.errors import InvalidParameterError
-
     v = float(value)
     if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"

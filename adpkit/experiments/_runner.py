@@ -113,17 +113,16 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
-def metrics_payload(record_or_parts: Any) -> dict[str, Any]:
+def metrics_payload(record: RunRecord) -> dict[str, Any]:
     """The JSON object printed by ``--json`` and stored in metrics.json."""
-    r = record_or_parts
     return {
-        "experiment": r.name,
-        "seed": r.seed,
-        "metrics": _jsonable(r.result.metrics),
-        "checks": [_jsonable(c) for c in r.checks],
-        "passed": r.passed,
-        "notes": list(r.result.notes),
-        "seconds": round(r.seconds, 3),
+        "experiment": record.name,
+        "seed": record.seed,
+        "metrics": _jsonable(record.result.metrics),
+        "checks": [_jsonable(c) for c in record.checks],
+        "passed": record.passed,
+        "notes": list(record.result.notes),
+        "seconds": round(record.seconds, 3),
     }
 
 

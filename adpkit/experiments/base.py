@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import types
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -181,7 +182,7 @@ def _coerce(tp: Any, value: Any) -> Any:
         if value not in args:
             raise ValueError(f"must be one of {', '.join(map(repr, args))}")
         return value
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    if origin in (typing.Union, types.UnionType):
         if value in (None, "None", "none", "null"):
             if type(None) in args:
                 return None
