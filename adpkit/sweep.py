@@ -25,7 +25,9 @@ from typing import Any, Literal
 
 from adpkit._progress import progress
 from adpkit._validation import check_option
-from adpkit.errors import missing_dependency
+from adpkit.errors import UnknownOptionError, missing_dependency
+from adpkit.experiments import get_experiment
+from adpkit.experiments._runner import is_complete_run, run_experiment, write_text_atomic
 
 Engine = Literal["serial", "processes", "dask"]
 ENGINES = ("serial", "processes", "dask")
@@ -61,9 +63,6 @@ def sweep_points(grid: Mapping[str, Sequence[str]], seeds: Iterable[int]) -> lis
 
 def _run_point(name: str, quick: bool, point: SweepPoint, folder: str, plots: bool) -> str:
     """Run one point in any process and write its folder; returns the folder path."""
-    from adpkit.experiments import get_experiment
-    from adpkit.experiments._runner import run_experiment
-
     exp = get_experiment(name)
     config = exp.make_config(quick=quick, overrides=dict(point.overrides))
     run_experiment(exp, config, seed=point.seed, figures=plots, folder=folder)
@@ -88,9 +87,6 @@ def run_sweep(
     Points whose folder is already complete are skipped, never rerun. Invalid grid keys or values
     are refused before anything runs.
     """
-    from adpkit.experiments import get_experiment
-    from adpkit.experiments._runner import is_complete_run, write_text_atomic
-
     check_option("engine", engine, ENGINES)
     exp = get_experiment(name)
     points = sweep_points(grid, list(seeds))
@@ -140,11 +136,10 @@ def run_sweep(
             client.close()
             if cluster is not None:
                 cluster.close()
-    return _write_table(root, points, write_text_atomic, is_complete_run)
+    return _write_table(root, points)
 
 
-def _write_table(root: Path, points: list[SweepPoint], write_text_atomic: Any,
-                 is_complete_run: Any) -> Path:
+def _write_table(root: Path, points: list[SweepPoint]) -> Path:
     rows: list[dict[str, Any]] = []
     for p in points:
         folder = root / p.label
@@ -173,8 +168,6 @@ def parse_grid(items: Sequence[str]) -> dict[str, list[str]]:
     grid: dict[str, list[str]] = {}
     for item in items:
         if "=" not in item:
-            from adpkit.errors import UnknownOptionError
-
             raise UnknownOptionError(f"--grid takes key=v1,v2,..., got {item!r}")
         key, values = item.split("=", 1)
         sep = ";" if values.strip().startswith("[") else ","
