@@ -4,10 +4,9 @@ Define a system and a cost, pick a solver or a learner, get a controller, simula
 how far it is from the exact optimum (DARE/CARE, Riccati differential equation, direct NLP).
 
 >>> import numpy as np, adpkit
->>> from adpkit.solvers.lqr import policy_iteration
 >>> sys = adpkit.DiscreteLinearSystem([[0, -0.8], [0.8, 1.8]], [[0], [-1]])
 >>> cost = adpkit.QuadraticCost(np.eye(2), 1.0)
->>> res = policy_iteration(sys, cost, K0=[[-0.5, -1.4]])
+>>> res = adpkit.policy_iteration(sys, cost, K0=[[-0.5, -1.4]])
 >>> bool(np.allclose(res.P, adpkit.oracles.dare(sys.A, sys.B, cost.Q, cost.R).P))
 True
 """
@@ -22,7 +21,17 @@ from adpkit.bases import (
 )
 from adpkit.costs import QuadraticCost, TanhSaturatedCost
 from adpkit.errors import AdpkitError, ConvergenceWarning
+from adpkit.learners.ct_single_approximator import CTSingleApproximator
+from adpkit.learners.identifier import NNIdentifier
+from adpkit.learners.online_regulator import OnlineRegulator
+from adpkit.learners.online_tracker import OnlineTracker
+from adpkit.options import Options
 from adpkit.simulate import Trajectory, linear_policy, simulate, simulate_ct
+from adpkit.solution import STATUS_ERRORS, Solution, Status, load
+from adpkit.solvers.finite_horizon import solve_finite_horizon
+from adpkit.solvers.hdp import hdp
+from adpkit.solvers.hinf_pi import hinf_policy_iteration
+from adpkit.solvers.lqr import actor_critic, policy_iteration, q_learning, value_iteration
 from adpkit.systems import (
     ContinuousLinearSystem,
     ContinuousTimeSystem,
@@ -35,8 +44,10 @@ from adpkit.systems import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "STATUS_ERRORS",
     "AdpkitError",
     "Basis",
+    "CTSingleApproximator",
     "ContinuousLinearSystem",
     "ContinuousTimeSystem",
     "ControlAffineSystem",
@@ -44,17 +55,31 @@ __all__ = [
     "DiscreteLinearSystem",
     "DiscreteTimeSystem",
     "GaussianRBFBasis",
+    "NNIdentifier",
+    "OnlineRegulator",
+    "OnlineTracker",
+    "Options",
     "PolynomialBasis",
     "QuadraticBasis",
     "QuadraticCost",
     "SigmoidLayerBasis",
+    "Solution",
+    "Status",
     "TanhSaturatedCost",
     "Trajectory",
     "__version__",
+    "actor_critic",
     "check_system",
     "errors",
+    "hdp",
+    "hinf_policy_iteration",
     "linear_policy",
+    "load",
     "oracles",
+    "policy_iteration",
+    "q_learning",
     "simulate",
     "simulate_ct",
+    "solve_finite_horizon",
+    "value_iteration",
 ]

@@ -1,6 +1,6 @@
 """Command-line program: ``adpkit list | run | reproduce | report | sweep``.
 
-A thin layer over :mod:`adpkit.experiments`; every number it prints comes from a run.
+A thin layer over :mod:`adpkit.reproductions`; every number it prints comes from a run.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ def _parse_sets(items: list[str]) -> dict[str, str]:
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from adpkit.experiments import registry
+    from adpkit.reproductions import registry
 
     reg = registry()
     width = max(len(n) for n in reg) if reg else 0
@@ -46,8 +46,8 @@ def _print_checks(record) -> None:  # type: ignore[no-untyped-def]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from adpkit.experiments import get_experiment
-    from adpkit.experiments._runner import metrics_payload, run_experiment
+    from adpkit.reproductions import get_experiment
+    from adpkit.reproductions._runner import metrics_payload, run_experiment
 
     exp = get_experiment(args.name)
     config = exp.make_config(quick=args.quick, overrides=_parse_sets(args.set))
@@ -71,8 +71,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from adpkit.experiments import registry
-    from adpkit.experiments._runner import (
+    from adpkit.reproductions import registry
+    from adpkit.reproductions._runner import (
         metrics_payload,
         run_experiment,
         summary_markdown,
@@ -136,7 +136,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from adpkit.experiments._runner import load_completed_runs, summary_markdown, write_text_atomic
+    from adpkit.reproductions._runner import (
+        load_completed_runs,
+        summary_markdown,
+        write_text_atomic,
+    )
 
     out = Path(args.out)
     payloads = load_completed_runs(out)

@@ -36,12 +36,12 @@ class InsufficientExcitationError(AdpkitError, ValueError):
     """Data are not persistently exciting: the least-squares regressor is rank deficient."""
 
 
-class UnknownOptionError(AdpkitError, ValueError):
-    """A string option or configuration key is not one of the valid ones."""
-
-
 class InvalidParameterError(AdpkitError, ValueError):
     """A parameter has an invalid value (sign, range, type)."""
+
+
+class UnknownOptionError(InvalidParameterError):
+    """A string option or configuration key is not one of the valid ones."""
 
 
 class DivergenceError(AdpkitError, RuntimeError):
@@ -50,6 +50,18 @@ class DivergenceError(AdpkitError, RuntimeError):
 
 class BackwardEscapeError(DivergenceError):
     """A backward-in-time weight ODE escaped to infinity before reaching t0."""
+
+
+class InaccurateSolutionError(AdpkitError, RuntimeError):
+    """A solve finished but its answer failed a residual or sign check."""
+
+
+class NotAvailableError(AdpkitError, AttributeError):
+    """The result has no such part (e.g. a value function without a critic, no CasADi form)."""
+
+
+class SerializationError(AdpkitError, ValueError):
+    """An object cannot be saved (a lambda, an open file) or a file cannot be loaded."""
 
 
 class MissingDependencyError(AdpkitError, ImportError):

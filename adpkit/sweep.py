@@ -2,7 +2,7 @@
 
 A sweep is the Cartesian product of ``--grid key=v1,v2,...`` values and seeds. Each point is
 written as its own complete run folder ``OUT/<experiment>/sweep/<key=value,...,seed=N>/`` by the
-atomic writer of :mod:`adpkit.experiments._runner`, so a killed sweep leaves only finished points
+atomic writer of :mod:`adpkit.reproductions._runner`, so a killed sweep leaves only finished points
 (and hidden partial folders), and a resumed sweep skips every point whose folder is complete.
 The table ``sweep.csv`` (one row per finished point: parameters, seed, metrics, passed) is
 rewritten atomically at the end.
@@ -26,8 +26,8 @@ from typing import Any, Literal
 from adpkit._progress import progress
 from adpkit._validation import check_option
 from adpkit.errors import UnknownOptionError, missing_dependency
-from adpkit.experiments import get_experiment
-from adpkit.experiments._runner import is_complete_run, run_experiment, write_text_atomic
+from adpkit.reproductions import get_experiment
+from adpkit.reproductions._runner import is_complete_run, run_experiment, write_text_atomic
 
 Engine = Literal["serial", "processes", "dask"]
 ENGINES = ("serial", "processes", "dask")

@@ -24,12 +24,13 @@ import numpy as np
 
 from adpkit.bases import PolynomialBasis
 from adpkit.costs import QuadraticCost
-from adpkit.experiments.cheng2007_chained import make_basis, nlp_reference
 from adpkit.mesh import grid_mesh, random_mesh
 from adpkit.oracles.finite_horizon import riccati_de
+from adpkit.reproductions.cheng2007_chained import make_basis, nlp_reference
+from adpkit.reproductions.paper_factories import chained_basis
 from adpkit.simulate import simulate_ct
 from adpkit.solvers.finite_horizon import FiniteHorizonOptions, solve_finite_horizon
-from adpkit.systems.chained import ChainedSystem, chained_basis
+from adpkit.systems.chained import ChainedSystem
 from adpkit.systems.linear import ContinuousLinearSystem
 
 

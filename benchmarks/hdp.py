@@ -126,7 +126,7 @@ def gradient_actor_table(quick: bool) -> None:
     import warnings
 
     from adpkit.errors import ConvergenceWarning
-    from adpkit.experiments.dierks2009_offline_hdp_linear import Config, identify
+    from adpkit.reproductions.dierks2009_offline_hdp_linear import Config, identify
     from adpkit.systems.jagannathan import offline_example1
 
     cost = QuadraticCost(np.eye(2), 1.0)

@@ -28,10 +28,10 @@ from adpkit import PolynomialBasis
 from adpkit.learners.online_regulator import (
     OnlineRegulatorOptions,
     OnlineRegulatorResult,
-    example1_learner,
     initial_actor_weights,
 )
 from adpkit.oracles import dare
+from adpkit.reproductions.paper_factories import example1_learner
 from adpkit.systems.jagannathan import online_example1
 
 SYS = online_example1()

@@ -16,9 +16,9 @@ import pytest
 
 from adpkit import cli
 from adpkit.errors import UnknownOptionError
-from adpkit.experiments import base
-from adpkit.experiments._runner import is_complete_run, run_experiment, write_run_folder
-from adpkit.experiments.base import Check, Experiment, Result
+from adpkit.reproductions import base
+from adpkit.reproductions._runner import is_complete_run, run_experiment, write_run_folder
+from adpkit.reproductions.base import Check, Experiment, Result
 
 
 @dataclass(frozen=True)
@@ -146,8 +146,8 @@ def test_killed_process_never_leaves_a_complete_looking_folder(tmp_path):
         f"""
         import time, numpy as np
         from pathlib import Path
-        from adpkit.experiments._runner import write_run_folder
-        from adpkit.experiments.base import Result
+        from adpkit.reproductions._runner import write_run_folder
+        from adpkit.reproductions.base import Result
         class Slow:
             def savefig(self, path, **kw):
                 Path(path).write_text("half")

@@ -100,7 +100,7 @@ def test_from_statespace_without_control_names_the_extra(monkeypatch):
 
 
 def test_chained_system_rhs_and_basis_order():
-    from adpkit.systems.chained import chained_basis
+    from adpkit.reproductions.paper_factories import chained_basis
 
     s = ChainedSystem()
     x, u = np.array([0.5, -1.0, 2.0]), np.array([0.3, -0.7])

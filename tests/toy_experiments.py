@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adpkit.experiments.base import Check, Experiment, Result, register
+from adpkit.reproductions.base import Check, Experiment, Result, register
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import Any
 
 import numpy as np
 
@@ -42,6 +43,16 @@ class Basis(ABC):
     def value_gradient(self, W: ArrayLike, x: ArrayLike) -> FloatArray:
         """grad_x (W^T phi(x)) = dphi/dx^T W for W of shape (L,), shape (..., n)."""
         return np.einsum("...li,l->...i", self.jacobian(x), np.asarray(W, dtype=float))
+
+    def casadi(self, x: Any) -> Any:
+        """phi(x) as a CasADi SX column (L,) of the SX symbol column ``x`` (n,).
+
+        Traced from the numpy features and checked against them
+        (:func:`adpkit._casadi.trace`); NotAvailableError where the code cannot be traced.
+        """
+        from adpkit._casadi import trace
+
+        return trace(self._features, x, what=f"{type(self).__name__} features")
 
     def _check(self, x: ArrayLike) -> FloatArray:
         x = np.asarray(x, dtype=float)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,3 +39,10 @@ class QuadraticCost(StateQuadraticCost):
         """
         gT_dV = np.einsum("...ij,...i->...j", np.asarray(g, float), np.asarray(dVdx, float))
         return -0.5 * self.solve_R(gT_dV)
+
+    def casadi_greedy_control(self, g: Any, dVdx: Any) -> Any:
+        """The greedy control as a CasADi expression: g SX (n, m), dVdx SX (n, 1) -> (m, 1)."""
+        from adpkit._casadi import require_casadi
+
+        ca = require_casadi()
+        return -0.5 * ca.solve(ca.DM(self.R), g.T @ dVdx)

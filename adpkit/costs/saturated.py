@@ -11,7 +11,7 @@ Greedy control (23): u = -A tanh((1 / (2A)) R^{-1} g^T dV/dx), so |u_i| < a_i al
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -76,6 +76,14 @@ class TanhSaturatedCost(StateQuadraticCost):
         """u = -A tanh(R^{-1} g^T dV/dx / (2A)) (eq. 23); g (..., n, m), dVdx (..., n)."""
         gT_dV = np.einsum("...ij,...i->...j", np.asarray(g, float), np.asarray(dVdx, float))
         return -self.bounds * np.tanh(gT_dV / (self.r * 2 * self.bounds))
+
+    def casadi_greedy_control(self, g: Any, dVdx: Any) -> Any:
+        """Eq. (23) as a CasADi expression: g SX (n, m), dVdx SX (n, 1) -> (m, 1)."""
+        from adpkit._casadi import require_casadi
+
+        ca = require_casadi()
+        a = ca.DM(self.bounds)
+        return -a * ca.tanh((g.T @ dVdx) / (ca.DM(self.r) * 2 * a))
 
     @property
     def input_cost_supremum(self) -> float:

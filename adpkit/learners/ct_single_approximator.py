@@ -72,7 +72,7 @@ def vamvoudakis_probing(t: float, m: int = 1) -> FloatArray:
 
 @dataclass(frozen=True)
 class SingleApproximatorOptions:
-    """Tuning of :class:`SingleOnlineApproximator` (none of these are in the source: S0-11).
+    """Tuning of :class:`CTSingleApproximator` (none of these are in the source: S0-11).
 
     Attributes
     ----------
@@ -116,7 +116,7 @@ class SingleApproximatorResult:
     residual: FloatArray
 
 
-class SingleOnlineApproximator:
+class CTSingleApproximator:
     """One critic NN tuned online by the derived law of the module docstring.
 
     Parameters

@@ -777,19 +777,6 @@ def critic_update(
     return np.einsum("...lj,...j->...l", np.linalg.pinv(XT, rtol=rcond), rhs)
 
 
-def example1_learner(
-    options: OnlineRegulatorOptions | None = None, g: GFunction | None = None
-) -> OnlineRegulator:
-    """The S0-06 example 1 learner: online_example1(), Q = I, R = 1, 15-term even critic and
-    12-term odd actor polynomial bases."""
-    from adpkit.bases.polynomial import PolynomialBasis
-    from adpkit.systems.jagannathan import online_example1
-
-    return OnlineRegulator(online_example1(), QuadraticCost(np.eye(2), 1.0),
-                           PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5), g=g,
-                           options=options)
-
-
 def initial_actor_weights(gains: ArrayLike, n_features: int) -> FloatArray:
     """W_A(0) (La, 1) whose linear part is ``gains`` (u0 = gains . x) and higher terms 0."""
     k = as_float_array("gains", gains, ndim=1)

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
@@ -34,7 +33,6 @@ from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_last_axis, check_positive
 from adpkit.bases.base import Basis
-from adpkit.bases.neural import GaussianRBFBasis, SigmoidLayerBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
 from adpkit.learners.online_regulator import critic_update
@@ -218,27 +216,3 @@ class OnlineTracker:
         return OnlineTrackerResult(xs, xd, self.h(xs) - xd, us, th_h, wc_h, wa_h)
 
 
-def dierks2009_tracker(
-    rng: np.random.Generator,
-    options: OnlineTrackerOptions | None = None,
-    *,
-    learn: bool = True,
-    n_critic: int = 10,
-    n_actor: int = 10,
-    rbf_per_axis: int = 5,
-    activation: Literal["tanh", "sigmoid"] = "sigmoid",
-    input_scale: float = 1.0,
-) -> OnlineTracker:
-    """The S0-07 example: DierksTrackingSystem, Q_e = I, R_e = I, critic 10 sigmoid units + bias
-    (L = 11), actor 10 sigmoid units, 25 RBFs on a 5 x 5 grid over [-1.2, 1.2]^2.
-
-    ``rng`` draws the fixed random input weights of the sigmoid layers (not in the source).
-    """
-    from adpkit.systems.jagannathan import DierksTrackingSystem
-
-    critic = SigmoidLayerBasis.random(2, n_critic, rng, scale=input_scale, activation=activation,
-                                      bias_unit=True)
-    actor = SigmoidLayerBasis.random(2, n_actor, rng, scale=input_scale, activation=activation)
-    ff = GaussianRBFBasis.grid([-1.2, -1.2], [1.2, 1.2], rbf_per_axis)
-    return OnlineTracker(DierksTrackingSystem(), QuadraticCost(np.eye(2), np.eye(2)), critic,
-                         actor, ff, options=options, learn=learn)

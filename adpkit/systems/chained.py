@@ -15,21 +15,7 @@ from typing import Any
 import numpy as np
 
 from adpkit._typing import FloatArray
-from adpkit.bases import PolynomialBasis
 from adpkit.systems.base import ContinuousTimeSystem
-
-#: exponents of eq. (21) in the decoded order w1..w21 (seed-spec S1-05)
-CHAINED_EXPONENTS = np.array([
-    (2, 0, 0), (0, 2, 0), (0, 0, 2), (1, 1, 0), (1, 0, 1), (0, 1, 1),
-    (4, 0, 0), (0, 4, 0), (0, 0, 4), (2, 2, 0), (2, 0, 2), (0, 2, 2),
-    (2, 1, 1), (1, 2, 1), (1, 1, 2),
-    (3, 1, 0), (3, 0, 1), (1, 3, 0), (1, 0, 3), (0, 3, 1), (0, 1, 3),
-])
-
-
-def chained_basis() -> PolynomialBasis:
-    """The 21-term basis of eq. (21), w1 x1^2 + w2 x2^2 + ... + w21 x2 x3^3."""
-    return PolynomialBasis(3, exponents=CHAINED_EXPONENTS)
 
 
 @dataclass(frozen=True)

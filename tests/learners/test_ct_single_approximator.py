@@ -6,8 +6,8 @@ import pytest
 from adpkit import ContinuousLinearSystem, QuadraticBasis, QuadraticCost, check_system
 from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
 from adpkit.learners.ct_single_approximator import (
+    CTSingleApproximator,
     SingleApproximatorOptions,
-    SingleOnlineApproximator,
 )
 from adpkit.oracles import care
 from adpkit.systems.converse_hjb import OPTIMAL_WEIGHTS, ConverseHJBSystem
@@ -31,7 +31,7 @@ def test_converse_hjb_system_is_consistent(rng):
 
 
 def test_converse_hjb_weights_reach_v_star():
-    learner = SingleOnlineApproximator(ConverseHJBSystem(), COST, QuadraticBasis(2))
+    learner = CTSingleApproximator(ConverseHJBSystem(), COST, QuadraticBasis(2))
     res = learner.run([1.0, 1.0], 40.0, n_samples=41)
     # no initial stabilizing control (W0 = 0, open-loop unstable); tolerance 5e-3 covers the
     # residual probing-driven error after probing stops at 32 s (measured 6e-4)
@@ -43,19 +43,19 @@ def test_converse_hjb_weights_reach_v_star():
 def test_linear_weights_reach_care():
     P = care(LIN.A, LIN.B, COST.Q, COST.R).P
     W_star = QuadraticBasis(2).weights_from_P(P)
-    res = SingleOnlineApproximator(LIN, COST, QuadraticBasis(2)).run([1.0, 1.0], 40.0)
+    res = CTSingleApproximator(LIN, COST, QuadraticBasis(2)).run([1.0, 1.0], 40.0)
     np.testing.assert_allclose(res.W, W_star, atol=5e-3)
 
 
 def test_stabilizing_term_matters_without_it_the_run_diverges():
     opts = SingleApproximatorOptions(alpha_s=0.0, state_bound=1e3)
     with pytest.raises(DivergenceError, match="diverged at t"):
-        SingleOnlineApproximator(LIN, COST, QuadraticBasis(2), options=opts).run(
+        CTSingleApproximator(LIN, COST, QuadraticBasis(2), options=opts).run(
             [1.0, 1.0], 40.0)
 
 
 def test_weight_rate_is_batched_and_matches_loop(rng):
-    learner = SingleOnlineApproximator(ConverseHJBSystem(), COST, QuadraticBasis(2))
+    learner = CTSingleApproximator(ConverseHJBSystem(), COST, QuadraticBasis(2))
     W, x = rng.normal(size=(6, 3)), rng.uniform(-1, 1, (6, 2))
     batch = learner.weight_rate(W, x)
     for b in range(6):
@@ -73,7 +73,7 @@ def test_tracker_form_error_critic_reaches_care():
     cost = QuadraticCost(np.eye(2), np.eye(2))
     W_star = QuadraticBasis(2).weights_from_P(care(plant.A, B, cost.Q, cost.R).P)
     ref = (lambda t: np.array([np.sin(t), np.cos(t)]), lambda t: np.array([np.cos(t), -np.sin(t)]))
-    res = SingleOnlineApproximator(plant, cost, QuadraticBasis(2)).run(
+    res = CTSingleApproximator(plant, cost, QuadraticBasis(2)).run(
         [0.5, -0.5], 40.0, reference=ref)
     np.testing.assert_allclose(res.W, W_star, atol=1e-2)
     xd_final = ref[0](res.t[-1])
@@ -81,7 +81,7 @@ def test_tracker_form_error_critic_reaches_care():
 
 
 def test_bad_input():
-    learner = SingleOnlineApproximator(LIN, COST, QuadraticBasis(2))
+    learner = CTSingleApproximator(LIN, COST, QuadraticBasis(2))
     with pytest.raises(ShapeError, match="W0"):
         learner.run([1.0, 1.0], 1.0, W0=np.zeros(4))
     with pytest.raises(ShapeError, match="square invertible"):
@@ -89,4 +89,4 @@ def test_bad_input():
     with pytest.raises(InvalidParameterError, match="alpha"):
         SingleApproximatorOptions(alpha=-1.0)
     with pytest.raises(ShapeError, match="basis"):
-        SingleOnlineApproximator(LIN, COST, QuadraticBasis(3))
+        CTSingleApproximator(LIN, COST, QuadraticBasis(3))

@@ -9,9 +9,9 @@ from adpkit.errors import InvalidParameterError, ShapeError
 from adpkit.learners.online_tracker import (
     OnlineTracker,
     OnlineTrackerOptions,
-    dierks2009_tracker,
     rotating_reference,
 )
+from adpkit.reproductions.paper_factories import dierks2009_tracker
 from adpkit.systems.jagannathan import online_example1
 
 

@@ -1,0 +1,111 @@
+"""Shared numerics: one full-rank least-squares rule, and random generators.
+
+Full-rank least squares (:func:`full_rank_lstsq`, :func:`full_rank_pinv`). The regressor
+A (N, L) is first equilibrated by columns (A D^{-1}, D = column norms, so features of very
+different scale do not pass for a rank deficiency), then factored by one SVD. The rule, used
+everywhere a weight vector is fitted:
+
+    rank = #{ s_i > rtol * s_1 },   rtol = max(N, L) * eps  unless the caller states another,
+
+and rank < L raises :class:`~adpkit.errors.InsufficientExcitationError` naming the rank, the
+number of unknowns and the samples (the default rtol is numpy's ``matrix_rank`` rule: what
+double precision can tell apart from zero). The condition number s_1 / s_L of the equilibrated
+regressor is returned for the solver's ``stats``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adpkit._typing import FloatArray
+from adpkit.errors import InsufficientExcitationError, InvalidParameterError
+
+__all__ = ["LeastSquares", "as_generator", "default_rtol", "full_rank_lstsq", "full_rank_pinv"]
+
+
+@dataclass(frozen=True, eq=False)
+class LeastSquares:
+    """Outcome of :func:`full_rank_lstsq`: the solution and the regressor's conditioning."""
+
+    w: FloatArray
+    rank: int
+    condition: float
+    singular_values: FloatArray
+
+
+def default_rtol(N: int, L: int) -> float:
+    """max(N, L) * eps: the default relative singular-value cut-off."""
+    return float(max(N, L) * np.finfo(float).eps)
+
+
+def _svd_checked(
+    A: FloatArray, what: str, rtol: float | None, hint: str
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
+    A = np.asarray(A, dtype=float)
+    if A.ndim != 2:
+        raise InvalidParameterError(f"{what}: the regressor must be 2-D, got shape {A.shape}")
+    N, L = A.shape
+    if N < L:
+        raise InsufficientExcitationError(
+            f"{what}: {N} samples for {L} unknowns; need at least {L} exciting samples ({hint})"
+        )
+    if not np.all(np.isfinite(A)):
+        raise InsufficientExcitationError(f"{what}: the regressor contains NaN or inf ({hint})")
+    tol = default_rtol(N, L) if rtol is None else float(rtol)
+    D = np.linalg.norm(A, axis=0)
+    D = np.where(D > 0, D, 1.0)
+    U, s, Vt = np.linalg.svd(A / D, full_matrices=False)
+    rank = int(np.sum(s > tol * s[0])) if s.size and s[0] > 0 else 0
+    if rank < L:
+        raise InsufficientExcitationError(
+            f"{what}: the regressor has rank {rank} but there are {L} unknowns ({N} samples, "
+            f"singular values below {tol:.2g} x the largest count as zero); {hint}"
+        )
+    return U, s, Vt, D, float(s[0] / s[-1])
+
+
+def full_rank_lstsq(
+    A: FloatArray,
+    b: FloatArray,
+    *,
+    what: str = "least squares",
+    rtol: float | None = None,
+    hint: str = "the data are not persistently exciting",
+) -> LeastSquares:
+    """argmin_w |A w - b| for A (N, L) of full column rank, b (N,) or (N, p) (module rule)."""
+    U, s, Vt, D, cond = _svd_checked(A, what, rtol, hint)
+    b = np.asarray(b, dtype=float)
+    c = U.T @ b
+    w = Vt.T @ (c / s[:, None] if c.ndim == 2 else c / s)
+    w = w / D[:, None] if w.ndim == 2 else w / D
+    return LeastSquares(np.asarray(w, dtype=float), int(s.size), cond, s)
+
+
+def full_rank_pinv(
+    A: FloatArray,
+    *,
+    what: str = "least squares",
+    rtol: float | None = None,
+    hint: str = "the data are not persistently exciting",
+) -> tuple[FloatArray, float]:
+    """(A^+, condition) for A (N, L) of full column rank (module rule): A^+ = (A^T A)^{-1} A^T."""
+    U, s, Vt, D, cond = _svd_checked(A, what, rtol, hint)
+    return np.asarray(((Vt.T / s) @ U.T) / D[:, None], dtype=float), cond
+
+
+def as_generator(rng: object, name: str = "rng") -> np.random.Generator:
+    """A numpy Generator from a Generator or an int seed; anything else (None too) is refused.
+
+    Nothing in adpkit seeds itself: wherever randomness enters, the caller passes it.
+    """
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, int | np.integer) and not isinstance(rng, bool) and int(rng) >= 0:
+        return np.random.default_rng(int(rng))
+    hint = f"; nothing is seeded silently: pass {name}=np.random.default_rng(seed)"
+    raise InvalidParameterError(
+        f"{name} must be a numpy.random.Generator or a non-negative int seed, got "
+        f"{type(rng).__name__} {rng!r}" + (hint if rng is None else "")
+    )

@@ -1,0 +1,114 @@
+"""Cheng-Lewis linear example (S1-04): NN weight ODE with the quadratic basis vs the Riccati DE.
+
+xdot1 = 2 x1 + 3 x2 + u1, xdot2 = 5 x1 + 6 x2 + 2 u2 (eq. 18), V = w1 x1^2 + w2 x1 x2 + w3 x2^2
+(eq. 19), Q = R = I, tf = 10, x0 = [2, 2]. With this basis the ODE (17) is the Riccati DE, so
+w(t) = [P11, 2 P12, P22](t) (tier C2; values at t = 0, 9.5, 9.9 printed in S1-03).
+Figs. 1-3: weights (Riccati DE overlaid), states and controls against t.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adpkit.bases import QuadraticBasis
+from adpkit.costs import QuadraticCost
+from adpkit.mesh import grid_mesh
+from adpkit.oracles.finite_horizon import riccati_de
+from adpkit.reproductions.base import Check, Experiment, Result, register
+from adpkit.solvers.finite_horizon import FiniteHorizonOptions, solve_finite_horizon
+from adpkit.systems.linear import ContinuousLinearSystem
+
+A18 = np.array([[2.0, 3.0], [5.0, 6.0]])
+B18 = np.diag([1.0, 2.0])
+PRINTED = {0.0: (3.1610, 5.6467, 3.6777), 9.5: (2.6733, 5.4665, 3.6106),
+           9.9: (0.1453, 0.1492, 0.2053)}  # S1-03, phi = 0
+
+
+@dataclass(frozen=True)
+class Config:
+    """terminal_weight s (phi = s x^T x) is UNKNOWN: 0 (the S1-03 check values need it); the
+    spec's guess from the Fig. 1 axis is 10. x0 = [2, 2] is inferred from the figures; Q = R = I
+    assumed; tf = 10 from the time axes. mesh: grid on [-1, 1]^2 (any mesh of rank 3 is exact)."""
+
+    t_final: float = 10.0
+    x0: tuple[float, float] = (2.0, 2.0)
+    terminal_weight: float = 0.0
+    mesh_per_axis: int = 5
+    rtol: float = 1e-12
+    atol: float = 1e-12
+
+
+def run(config: Config, rng: np.random.Generator) -> Result:
+    system = ContinuousLinearSystem(A18, B18)
+    cost = QuadraticCost(np.eye(2), np.eye(2))
+    basis = QuadraticBasis(2)
+    S = config.terminal_weight * np.eye(2)
+    opts = FiniteHorizonOptions(method="DOP853", rtol=config.rtol, atol=config.atol)
+    res = solve_finite_horizon(system, cost, basis, grid_mesh(-1, 1, config.mesh_per_axis, 2),
+                               config.t_final, terminal_cost=S, options=opts)
+    oracle = riccati_de(A18, B18, np.eye(2), np.eye(2), config.t_final, terminal_weight=S)
+    w_ric = np.stack([basis.weights_from_P(P) for P in oracle(res.t)])
+    x0 = np.array(config.x0)
+    J, traj = res.closed_loop_cost(x0, n_samples=501, rtol=1e-10, atol=1e-12)
+    metrics = {
+        "weight_error_max": float(np.max(np.abs(res.weights - w_ric))),
+        "hjb_residual_max": res.hjb_residual_max,
+        "closed_loop_cost": float(J),
+        "riccati_cost": float(oracle.cost(x0)),
+        "cost_rel_error": float(abs(J - oracle.cost(x0)) / oracle.cost(x0)),
+        "state_min": float(traj.states.min()), "state_max": float(traj.states.max()),
+        "control_min": float(traj.inputs.min()), "control_max": float(traj.inputs.max()),
+    }
+    notes = [f"phi = {config.terminal_weight} x^T x (terminal cost UNKNOWN in the spec; the "
+             "S1-03 printed values assume phi = 0); x0 = (2, 2) inferred from the figures"]
+    if config.terminal_weight == 0.0 and config.t_final == 10.0:
+        for t, ref in PRINTED.items():
+            metrics[f"printed_error_t{t:g}"] = float(np.max(np.abs(res.weights_at(t) - ref)))
+    return Result(metrics=metrics, notes=notes, arrays={
+        "t": res.t, "weights": res.weights, "weights_riccati": w_ric, "traj_t": traj.t,
+        "states": traj.states, "inputs": traj.inputs})
+
+
+def plot(result: Result) -> dict:
+    from adpkit.plots import lines_with_references, pyplot
+
+    a = result.arrays
+    plt = pyplot()
+    f1, ax = plt.subplots(figsize=(6, 4))
+    for j in range(3):
+        (ln,) = ax.plot(a["t"], a["weights"][:, j], label=f"w{j + 1} (NN ODE)")
+        ax.plot(a["t"], a["weights_riccati"][:, j], "--", color=ln.get_color(), lw=2, alpha=0.6,
+                label=f"w{j + 1} (Riccati DE)")
+    ax.set(title="Fig. 1: weights", xlabel="t")
+    ax.legend(fontsize=7)
+    f2 = lines_with_references(a["traj_t"], a["states"], ["x1", "x2"], title="Fig. 2: states",
+                               xlabel="t")
+    f3 = lines_with_references(a["traj_t"], a["inputs"], ["u1", "u2"], title="Fig. 3: controls",
+                               xlabel="t")
+    return {"fig1_weights": f1, "fig2_states": f2, "fig3_controls": f3}
+
+
+def checks(config: Config) -> list[Check]:
+    out = [
+        Check("weight_error_max", 0.0, 1e-8, "abs", source="tier C2: Riccati DE, 1e-8"),
+        Check("cost_rel_error", 0.0, 1e-6, "abs",
+              source="closed-loop cost = x0^T P(0) x0 (simulation rtol 1e-10)"),
+        # figure axes of S1-04: x in [-1, 2], u in [-30, 5]
+        Check("state_min", -1.0, 0.0, "ge", source="S1-04 Fig. 2 axis"),
+        Check("state_max", 2.0, 1e-9, "le", source="S1-04 Fig. 2 axis"),
+        Check("control_min", -30.0, 0.0, "ge", source="S1-04 Fig. 3 axis"),
+        Check("control_max", 5.0, 0.0, "le", source="S1-04 Fig. 3 axis"),
+    ]
+    if config.terminal_weight == 0.0 and config.t_final == 10.0:
+        out += [Check(f"printed_error_t{t:g}", 0.0, 6e-5, "abs",
+                      source="S1-03 printed to 4 decimals") for t in PRINTED]
+    return out
+
+
+EXPERIMENT = register(Experiment(
+    name="cheng2007_linear",
+    description="S1-04 linear example: NN-LS weight ODE equals the Riccati DE (Figs. 1-3)",
+    config_type=Config, run=run, plot=plot, checks=checks, quick={},
+))

@@ -1,0 +1,246 @@
+"""DT LQR by ADP on online example 1 (seed-spec S0-02, S0-06): PI, VI, actor-critic, Q-learning.
+
+x_{k+1} = A x_k + B u_k, A = [[0, -0.8], [0.8, 1.8]], B = [0, -1]^T, Q = I, R = 1, from
+u_0 = [0.5, 1.4] x (K_0 = -[0.5, 1.4] with u = -K x). Six solvers of :mod:`adpkit.solvers.lqr`
+side by side: model-based PI (Hewer) and VI (from P_0 = 0), PI and VI from data (least squares
+(17)/(19), improvement (18)/(20) with B only), actor-critic TD and Q-learning. Each reports
+|P - P_dare|_F / |P_dare|_F, max |K - K_dare|, iterations and samples.
+
+Reference: the DARE solution P = [[1.506329160, 1.004913040], [1.004913040, 3.787880444]],
+K = -[0.632911, 1.256141] (checks A1, A2, A4, A6 of seed-spec section VI). The deck prints no
+numbers for the iterations themselves, so the iteration counts are checked against A6's bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adpkit.bases import QuadraticBasis
+from adpkit.costs import QuadraticCost
+from adpkit.oracles import dare, spectral_radius
+from adpkit.reproductions.base import Check, Experiment, Result, register
+from adpkit.solvers.lqr import (
+    Exploration,
+    LQROptions,
+    actor_critic,
+    policy_iteration,
+    q_learning,
+    relative_error,
+    value_iteration,
+)
+from adpkit.systems import DiscreteLinearSystem
+
+ALGORITHMS = ("pi_model", "vi_model", "pi_data", "vi_data", "actor_critic", "q_learning")
+LABELS = {
+    "pi_model": "PI (model)",
+    "vi_model": "VI (model)",
+    "pi_data": "PI (data, LS)",
+    "vi_data": "VI (data, LS)",
+    "actor_critic": "actor-critic TD",
+    "q_learning": "Q-learning",
+}
+STYLE = {  # overlapping curves (the six agree) stay visible: markers shrink, styles differ
+    name: {"marker": mk, "ms": ms, "ls": ls}
+    for name, mk, ms, ls in zip(
+        ALGORITHMS, "osD^vx", (9, 8, 6, 5, 4, 5), ("-", "-", "--", "--", ":", "-."), strict=True
+    )
+}
+A6_TOL = 1e-8  # seed-spec A6: 1e-8 relative
+
+
+@dataclass(frozen=True)
+class Config:
+    """Parameters. The deck gives no numbers for the iterations (S0-02), so every data
+    parameter below is a choice of the reconstruction, not in the source.
+
+    samples_per_iter : samples per iteration of the data-driven solvers (spec default 20;
+        the minimum is 3 unknowns for V, 6 for Q-learning)
+    max_iter, tol : stop when |P_{j+1} - P_j|_F <= tol |P_{j+1}|_F
+    state_scale : exploration states uniform in [-state_scale, state_scale]^2 (UNKNOWN)
+    ac_reset_every : actor-critic trajectories restart every this many steps (S0-06
+        reconstruction uses 10; the reset is not in the source)
+    q_probe_std : Gaussian probing std on u for Q-learning (UNKNOWN; 1.0)
+    """
+
+    samples_per_iter: int = 20
+    max_iter: int = 60
+    tol: float = 1e-12
+    state_scale: float = 1.0
+    ac_reset_every: int = 10
+    q_probe_std: float = 1.0
+
+
+def _problem() -> tuple[DiscreteLinearSystem, QuadraticCost, np.ndarray]:
+    system = DiscreteLinearSystem([[0.0, -0.8], [0.8, 1.8]], [[0.0], [-1.0]])
+    cost = QuadraticCost(np.eye(2), 1.0)
+    K0 = -np.array([[0.5, 1.4]])
+    return system, cost, K0
+
+
+def run(config: Config, rng: np.random.Generator) -> Result:
+    system, cost, K0 = _problem()
+    ref = dare(system.A, system.B, cost.Q, cost.R)
+    basis = QuadraticBasis(2)
+    seeds = rng.integers(0, 2**63 - 1, size=4)  # one independent stream per data solver
+
+    def opts(ex: Exploration) -> LQROptions:
+        return LQROptions(
+            max_iter=config.max_iter,
+            tol=config.tol,
+            samples_per_iter=config.samples_per_iter,
+            exploration=ex,
+        )
+
+    resets = Exploration(reset_every=1, state_scale=config.state_scale)
+    results = {
+        "pi_model": policy_iteration(system, cost, K0, options=opts(resets)),
+        "vi_model": value_iteration(system, cost, options=opts(resets)),
+        "pi_data": policy_iteration(
+            system,
+            cost,
+            K0,
+            method="data",
+            rng=np.random.default_rng(seeds[0]),
+            options=opts(resets),
+        ),
+        "vi_data": value_iteration(
+            system,
+            cost,
+            method="data",
+            rng=np.random.default_rng(seeds[1]),
+            options=opts(resets),
+        ),
+        "actor_critic": actor_critic(
+            system,
+            cost,
+            K0,
+            rng=np.random.default_rng(seeds[2]),
+            options=opts(
+                Exploration(reset_every=config.ac_reset_every, state_scale=config.state_scale)
+            ),
+        ),
+        "q_learning": q_learning(
+            system,
+            cost,
+            K0,
+            rng=np.random.default_rng(seeds[3]),
+            options=opts(Exploration(state_scale=config.state_scale, probe_std=config.q_probe_std)),
+        ),
+    }
+    p_ref = basis.weights_from_P(ref.P)
+    metrics: dict[str, float] = {
+        "dare_P11": float(p_ref[0]),
+        "dare_2P12": float(p_ref[1]),
+        "dare_P22": float(p_ref[2]),
+        "dare_K1_abs": float(abs(ref.K[0, 0])),
+        "dare_K2_abs": float(abs(ref.K[0, 1])),
+        "u0_spectral_radius": spectral_radius(system.A - system.B @ K0),
+    }
+    arrays: dict[str, np.ndarray] = {"p_dare": p_ref, "K_dare": ref.K[0]}
+    for name, res in results.items():
+        errs = np.array([relative_error(P, ref.P) for P in res.P_history])
+        hit = np.nonzero(errs <= A6_TOL)[0]
+        metrics[f"{name}_P_rel_error"] = relative_error(res.P, ref.P)
+        metrics[f"{name}_K_error"] = float(np.max(np.abs(res.K - ref.K)))
+        metrics[f"{name}_n_iter"] = float(res.n_iter)
+        metrics[f"{name}_n_samples"] = float(res.n_samples)
+        metrics[f"{name}_iters_to_1e-8"] = float(hit[0] + 1) if hit.size else float("inf")
+        metrics[f"{name}_converged"] = float(res.converged)
+        arrays[f"{name}_p_history"] = np.array([basis.weights_from_P(P) for P in res.P_history])
+        arrays[f"{name}_K_history"] = res.K_history[:, 0, :]
+        arrays[f"{name}_rel_error_history"] = errs
+    notes = [
+        "System, cost and u0 from S0-06 example 1 with the canonical B = [0, -1]^T (seed-spec 0.4);"
+        " K0 = -[0.5, 1.4] in the convention u = -K x.",
+        "The deck gives no numbers for the iterations (S0-02): the exploration (states uniform in "
+        f"[-{config.state_scale:g}, {config.state_scale:g}]^2, one-step transitions for PI/VI/"
+        "Q-learning) is a choice of the reconstruction, not in the source.",
+        f"{config.samples_per_iter} samples per iteration (spec default 20; not in the source).",
+        f"Actor-critic: RLS critic along trajectories restarted every {config.ac_reset_every} "
+        "steps (the reset follows the S0-06 reconstruction; not in the source); actor refitted "
+        "to the critic's greedy control with B only after each period.",
+        f"Q-learning probing noise std {config.q_probe_std:g} on u (UNKNOWN; not in the source).",
+        "iters_to_1e-8 counts value steps until |P_j - P*|/|P*| <= 1e-8 (check A6); n_iter "
+        f"counts steps until the relative change in P is <= {config.tol:g}.",
+    ]
+    return Result(metrics=metrics, arrays=arrays, notes=notes)
+
+
+def plot(result: Result) -> dict:
+    from adpkit.plots import pyplot
+
+    plt = pyplot()
+    figs = {}
+    p_ref, K_ref = result.arrays["p_dare"], np.abs(result.arrays["K_dare"])
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    for i, (ax, title) in enumerate(zip(axes, ("P11", "2 P12", "P22"), strict=True)):
+        for name in ALGORITHMS:
+            h = result.arrays[f"{name}_p_history"]
+            ax.plot(np.arange(1, len(h) + 1), h[:, i], label=LABELS[name], **STYLE[name])
+        ax.axhline(p_ref[i], color="k", ls="--", lw=1.0, label="DARE")
+        ax.set_title(f"critic weight {title}")
+        ax.set_xlabel("iteration")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    figs["P_entries"] = fig
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4))
+    for i, ax in enumerate(axes):
+        for name in ALGORITHMS:
+            h = np.abs(result.arrays[f"{name}_K_history"])
+            ax.plot(np.arange(len(h)), h[:, i], label=LABELS[name], **STYLE[name])
+        ax.axhline(K_ref[i], color="k", ls="--", lw=1.0, label="DARE")
+        ax.set_title(f"|K{i + 1}| (u = [|K1|, |K2|] x)")
+        ax.set_xlabel("iteration")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    figs["K_entries"] = fig
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name in ALGORITHMS:
+        e = np.maximum(result.arrays[f"{name}_rel_error_history"], 1e-17)
+        ax.semilogy(np.arange(1, len(e) + 1), e, label=LABELS[name], **STYLE[name])
+    ax.axhline(A6_TOL, color="k", ls="--", lw=1.0, label="A6 tolerance 1e-8")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("|P_j - P_dare| / |P_dare|")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    figs["P_error"] = fig
+    return figs
+
+
+def checks(config: Config) -> list[Check]:
+    out = [
+        Check("dare_P11", 1.5063, 5e-5, "abs", source="seed-spec A1"),
+        Check("dare_2P12", 2.0098, 5e-5, "abs", source="seed-spec A1"),
+        Check("dare_P22", 3.7879, 5e-5, "abs", source="seed-spec A1"),
+        Check("dare_K1_abs", 0.632911, 1e-6, "abs", source="seed-spec A2"),
+        Check("dare_K2_abs", 1.256141, 1e-6, "abs", source="seed-spec A2"),
+        Check("u0_spectral_radius", 0.4899, 1e-4, "abs", source="seed-spec A4"),
+        Check("pi_model_iters_to_1e-8", 6, 0.0, "le", source="seed-spec A6 (PI <= 6 iterations)"),
+        Check("pi_data_iters_to_1e-8", 6, 0.0, "le", source="seed-spec A6 (PI <= 6 iterations)"),
+        Check("vi_model_iters_to_1e-8", 20, 0.0, "le", source="seed-spec A6 (VI <= 20 iterations)"),
+        Check("vi_data_iters_to_1e-8", 20, 0.0, "le", source="seed-spec A6 (VI <= 20 iterations)"),
+    ]
+    for name in ALGORITHMS:
+        src = "seed-spec A6" if name[:2] in ("pi", "vi") else "issue 2 (DARE, 1e-8 relative)"
+        out.append(Check(f"{name}_P_rel_error", 0.0, A6_TOL, "le", source=src))
+        out.append(Check(f"{name}_K_error", 0.0, 1e-8, "le", source=f"{src}, gain"))
+    return out
+
+
+EXPERIMENT = register(
+    Experiment(
+        name="jagannathan_lqr_pi_vi",
+        description="DT LQR on online example 1: model/data PI and VI, actor-critic, Q-learning "
+        "vs the DARE (S0-02, S0-06; A1, A2, A4, A6)",
+        config_type=Config,
+        run=run,
+        plot=plot,
+        checks=checks,
+        quick={"samples_per_iter": 10},
+    )
+)

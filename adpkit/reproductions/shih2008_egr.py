@@ -1,0 +1,251 @@
+r"""SI engine with exhaust-gas recirculation (EGR = 18 %), adaptive-critic NN fuel control
+(seed-spec S0-09, slides 60-61).
+
+Shih, Kaul, Jagannathan & Drallmeier, "Reinforcement-learning-based dual-control methodology for
+complex nonlinear discrete-time systems with application to spark engine EGR operation," IEEE TNN
+19(8):1369-1388, 2008. The source's EGR model equations are UNKNOWN: the plant is the
+RECONSTRUCTION :func:`adpkit.applications.engine.egr_engine` on the Daw map (carry-over fraction
+F_E = F + E (1 - F), fresh charge diluted by (1 - E), CE curve shifted by ``phi_shift`` E), at
+stoichiometric fresh fueling phi0 = 1 and E = 0.18. The primary controller is the derived
+adaptive-critic NN output-feedback controller of :mod:`adpkit.applications.engine_controller` (NN
+observer x^1, x^2, y^; action NN1 -> x^_2d; action NN2 -> u; critic); the secondary EGR-loop
+controller is not built (the EGR subsystem's dynamics are UNKNOWN; E is held constant).
+
+All runs share one noise sequence d(k) (1 % Gaussian on fresh air and fuel, UNKNOWN in the spec)
+and the controller is switched on at ``switch_on``. COV = sigma_y / mu_y of the heat release over
+cycles ``switch_on + discard`` onward. To separate the controller's effect from the enrichment's:
+
+* uncontrolled: open loop at phi0 (the EGR plant);
+* controller alone: controller with its target at the plant's own fixed point (same phi0);
+* enrichment alone: open loop at phi0 (1 + enrichment) (fresh fuel and its noise scaled);
+* both: controller with the target at the fixed point of phi0 (1 + enrichment), the slides'
+  "phi + 3.9 %" (S0-08).
+
+Figures: return maps y(k+1) vs y(k) uncontrolled and controlled (the slides' 0-1100 J axis; here
+heat release is in normalized fuel-mass units, AF = 1), the heat release around the switch-on,
+the control u(k) (relative to MF; the slides' mg range -2..1 has no counterpart) and the observer
+estimation errors. The hardware means e_x1 = -4.76e-6, e_x2 = 3.09e-6, e_y = -0.00229 are NOT
+reproducible; ours are reported (normalized by the operating point).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adpkit.applications.engine import DawEngine, coefficient_of_variation, egr_engine
+from adpkit.applications.engine_controller import (
+    ClosedLoopRun,
+    EngineController,
+    EngineControllerOptions,
+    run_closed_loop,
+)
+from adpkit.errors import AdpkitError
+from adpkit.reproductions.base import Check, Experiment, Result, register
+
+
+@dataclass(frozen=True)
+class Config:
+    """egr_fraction 0.18 (slides). phi0 = 1 (stoichiometric fresh charge; the operating phi of the
+    EGR slides is UNKNOWN: with the reconstruction's phi_shift = 1.75, also UNKNOWN, E = 0.18 is
+    past the dilution limit there). enrichment 3.9 % after S0-08's 'phi + 3.9 %' (its use with
+    EGR is an assumption). noise 1 % (UNKNOWN). switch_on 5242 as on the slides (quick: 500);
+    the hardware's k has no meaning for the simulation beyond 'after a long uncontrolled run'.
+    Controller gains: the library defaults (chosen in trials, not in the source)."""
+
+    egr_fraction: float = 0.18
+    phi0: float = 1.0
+    phi_shift: float = 1.75
+    enrichment: float = 0.039
+    noise: float = 0.01
+    n_steps: int = 8000
+    switch_on: int = 5242
+    discard: int = 100
+    alpha_1: float = 0.05
+    alpha_2: float = 0.05
+    alpha_3: float = 0.05
+
+
+def _plant(config: Config, phi0: float) -> DawEngine:
+    return egr_engine(DawEngine(phi0=phi0, noise_AF=config.noise, noise_MF=config.noise),
+                      config.egr_fraction, config.phi_shift)
+
+
+def run(config: Config, rng: np.random.Generator) -> Result:
+    net_seed, noise_seed = rng.integers(2**32, size=2)
+    eng = _plant(config, config.phi0)
+    rich = _plant(config, config.phi0 * (1.0 + config.enrichment))
+    xs, xr = eng.fixed_point(), rich.fixed_point()
+    T, on = config.n_steps, config.switch_on
+    d = eng.sample_noise(np.random.default_rng(noise_seed), (T,))
+    opts = EngineControllerOptions(alpha_1=config.alpha_1, alpha_2=config.alpha_2,
+                                   alpha_3=config.alpha_3)
+
+    def closed(target: np.ndarray) -> ClosedLoopRun:
+        ctrl = EngineController(eng, target[0], target[1], np.random.default_rng(net_seed), opts)
+        return run_closed_loop(eng, ctrl, xs, d, switch_on=on)
+
+    both = closed(xr)
+    alone = closed(xs)
+    unc = eng.rollout(xs, T, noise=d)
+    # enrichment alone: richer fresh fuel, its 1 % noise scaled with it (same xi)
+    unc_rich = rich.rollout(xr, T, noise=d * [1.0, 1.0 + config.enrichment])
+    # the same fueling without EGR: the dispersion is EGR's
+    no_egr = DawEngine(phi0=config.phi0, noise_AF=config.noise, noise_MF=config.noise)
+    unc_no_egr = no_egr.rollout(no_egr.fixed_point(), T, noise=d / (1.0 - config.egr_fraction))
+
+    a, b = on + config.discard, config.discard
+
+    def cov(y: np.ndarray) -> float:
+        return float(coefficient_of_variation(y[a:]))
+
+    cov_u = cov(unc.heat_release)
+    cov_rich = cov(unc_rich.heat_release)
+    cov_alone, cov_both = cov(alone.heat_release), cov(both.heat_release)
+    # observer errors e = x - x^, e_y = y - y^ (controlled run "both"), normalized
+    e_x = both.states[:-1] - both.estimates[:-1]
+    y_hat = both.output_estimates
+    if y_hat is None:
+        raise AdpkitError("internal error: run_closed_loop recorded no output estimates")
+    e_y = both.heat_release - y_hat
+    y_mean_u = float(np.mean(unc.heat_release[a:]))
+    y_star = float(eng.heat_release(xs))
+    ar1 = np.array([eng.AF * config.noise, eng.MF * config.noise]) / np.sqrt(1.0 - eng.F**2)
+    metrics = {
+        "cov_uncontrolled": cov_u,
+        "cov_no_egr": cov(unc_no_egr.heat_release),
+        "cov_controller_alone": cov_alone,
+        "cov_enrichment_alone": cov_rich,
+        "cov_controlled": cov_both,
+        "ratio_controller_alone": cov_alone / cov_u,
+        "ratio_enrichment_alone": cov_rich / cov_u,
+        "ratio_controlled": cov_both / cov_u,
+        "ratio_controlled_vs_enrichment": cov_both / cov_rich,
+        "mean_u_over_MF_controller_alone": float(np.mean(alone.inputs[a:]) / eng.MF),
+        "mean_u_over_MF_controlled": float(np.mean(both.inputs[a:]) / eng.MF),
+        "mean_e_x1_rel": float(np.mean(e_x[a:, 0]) / xs[0]),
+        "mean_e_x2_rel": float(np.mean(e_x[a:, 1]) / xs[1]),
+        "mean_e_y_rel": float(np.mean(e_y[a:]) / y_mean_u),
+        # with the default injection gains e(k+1) = F_E e(k) + d(k) (AR(1)): its rms is
+        # sigma_d / sqrt(1 - F_E^2) per component
+        # (the law holds uncontrolled too: rms over cycles discard:, after the initial error)
+        "rms_e_x1_over_ar1": float(np.sqrt(np.mean(e_x[b:, 0] ** 2)) / ar1[0]),
+        "rms_e_x2_over_ar1": float(np.sqrt(np.mean(e_x[b:, 1] ** 2)) / ar1[1]),
+        "std_ratio_controller_alone": float(np.std(alone.heat_release[a:])
+                                            / np.std(unc.heat_release[a:])),
+        "mean_y_over_fixed_point_uncontrolled": y_mean_u / y_star,
+        "mean_y_over_fixed_point_controller_alone": float(np.mean(alone.heat_release[a:]))
+        / y_star,
+        "max_weight_norm": float(max(both.weight_norms.max(), alone.weight_norms.max())),
+    }
+    notes = [
+        "the EGR model is a RECONSTRUCTION (egr_engine): the source's equations are UNKNOWN; "
+        f"phi_shift = {config.phi_shift}, phi0 = {config.phi0}, AF = 1 and the 1 % noise are "
+        "UNKNOWN in the spec (defaults not in the source); Daw parameters UNVERIFIED",
+        "controller laws DERIVED (not in the spec); the secondary EGR-loop controller of the "
+        "dual-control scheme is NOT built (E held constant)",
+        f"controller alone (target = the plant's fixed point) takes the COV {cov_u:.3g} -> "
+        f"{cov_alone:.3g}; enrichment alone ({100 * config.enrichment:g} % richer, open loop) "
+        f"-> {cov_rich:.3g}; both -> {cov_both:.3g}: most of the reduction is the enrichment's",
+        "the controller alone lowers sigma_y by the factor "
+        f"{metrics['std_ratio_controller_alone']:.3g} and lifts the mean heat release from "
+        f"{metrics['mean_y_over_fixed_point_uncontrolled']:.3g} to "
+        f"{metrics['mean_y_over_fixed_point_controller_alone']:.3g} of the deterministic fixed "
+        f"point's, with net extra fuel {100 * metrics['mean_u_over_MF_controller_alone']:.2g} % "
+        "of MF (fewer partial burns): both enter its COV ratio",
+        "heat release in normalized fuel-mass units (AF = 1), not the slides' joules "
+        "(0-1100 J); u relative to MF, not mg",
+        "hardware mean estimation errors e_x1 = -4.76e-6, e_x2 = 3.09e-6, e_y = -0.00229 are NOT "
+        "reproducible; ours (relative to the operating point): "
+        f"e_x1 {metrics['mean_e_x1_rel']:.3g}, e_x2 {metrics['mean_e_x2_rel']:.3g}, "
+        f"e_y {metrics['mean_e_y_rel']:.3g}",
+    ]
+    arrays = {
+        "y_uncontrolled": unc.heat_release, "y_controlled": both.heat_release,
+        "y_controller_alone": alone.heat_release, "y_enrichment_alone": unc_rich.heat_release,
+        "u": both.inputs, "u_controller_alone": alone.inputs, "states": both.states,
+        "estimates": both.estimates, "y_hat": y_hat,
+        "weight_norms": both.weight_norms, "switch_on": np.array(on),
+        "operating_point": xs, "MF": np.array(eng.MF),
+    }
+    return Result(metrics=metrics, arrays=arrays, notes=notes)
+
+
+def plot(result: Result) -> dict:
+    from adpkit.plots import pyplot
+
+    plt = pyplot()
+    a = result.arrays
+    on = int(a["switch_on"])
+    figs = {}
+    fig, axs = plt.subplots(2, 2, figsize=(8, 7.5), sharex=True, sharey=True)
+    for ax, key, title in ((axs[0, 0], "y_uncontrolled", "uncontrolled"),
+                           (axs[0, 1], "y_controlled", "controlled (+ enrichment)"),
+                           (axs[1, 0], "y_controller_alone", "controller alone"),
+                           (axs[1, 1], "y_enrichment_alone", "enrichment alone")):
+        y = a[key][on:]
+        ax.plot(y[:-1], y[1:], ".", ms=2)
+        ax.set(xlabel="y(k) (normalized)", ylabel="y(k+1)", title=f"EGR 18 %, {title}")
+    figs["return_maps"] = fig
+    w = int(a["y_controlled"].shape[0])
+    k = np.arange(w)
+    sl = slice(max(on - 500, 0), min(on + 500, w))
+    fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    axs[0].plot(k[sl], a["y_uncontrolled"][sl], lw=0.5, label="uncontrolled")
+    axs[0].plot(k[sl], a["y_controlled"][sl], lw=0.6, label="controlled")
+    axs[0].axvline(on, color="k", ls="--")
+    axs[0].set(ylabel="heat release y", title="Control switched on at the dashed line")
+    axs[0].legend(fontsize=8)
+    axs[1].plot(k[sl], a["u"][sl] / float(a["MF"]), lw=0.6)
+    axs[1].set(xlabel="k", ylabel="u(k) / MF")
+    figs["switch_on_series"] = fig
+    fig, axs = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
+    xs = a["operating_point"]
+    e = a["states"][:-1] - a["estimates"][:-1]
+    y_mean = float(np.mean(a["y_uncontrolled"]))
+    for ax, v, lab in ((axs[0], e[:, 0] / xs[0], "e_x1 / x1*"), (axs[1], e[:, 1] / xs[1],
+                       "e_x2 / x2*"), (axs[2], (a["y_controlled"] - a["y_hat"]) / y_mean,
+                                       "e_y / mean y")):
+        ax.plot(k[sl], v[sl], lw=0.5)
+        ax.axvline(on, color="k", ls="--")
+        ax.set(ylabel=lab)
+    axs[2].set(xlabel="k")
+    axs[0].set(title="Observer estimation errors")
+    figs["estimation_errors"] = fig
+    return figs
+
+
+def checks(config: Config) -> list[Check]:
+    return [
+        Check("cov_uncontrolled", 0.1, 0.0, "ge",
+              source="S0-09: EGR 18 % disperses (reconstruction calibrated so; measured ~0.2)"),
+        Check("cov_no_egr", 0.02, 0.0, "le",
+              source="same fueling without EGR: COV at the 1 % noise level (S0-08 lesson)"),
+        Check("ratio_controller_alone", 0.95, 0.0, "le",
+              source="qualitative: the controller alone lowers the COV on the same noise "
+                     "(measured 0.73-0.85 over seeds)"),
+        Check("mean_u_over_MF_controller_alone", 0.0, 0.02, "abs",
+              source="controller alone adds no net fuel (its reduction is not a hidden "
+                     "enrichment); measured |.| < 0.01"),
+        Check("ratio_controlled_vs_enrichment", 1.0, 0.0, "le",
+              source="qualitative: control + enrichment below enrichment alone (measured "
+                     "~0.9: the controller's share is small)"),
+        Check("ratio_controlled", 0.2, 0.0, "le",
+              source="qualitative: the controlled (enriched) COV is a fraction of the "
+                     "uncontrolled one (measured ~0.05)"),
+        Check("rms_e_x1_over_ar1", 1.0, 0.1, "rel",
+              source="observer closed form: e(k+1) = F_E e(k) + d(k) (default gains), rms = "
+                     "sigma_d / sqrt(1 - F_E^2); 10 % ~ 5 sampling sigmas"),
+        Check("rms_e_x2_over_ar1", 1.0, 0.1, "rel",
+              source="as rms_e_x1_over_ar1, fuel component"),
+        Check("max_weight_norm", 100.0, 0.0, "le", source="UUB: weights stay bounded"),
+    ]
+
+
+EXPERIMENT = register(Experiment(
+    name="shih2008_egr",
+    description="SI engine at EGR 18 % (reconstructed model): COV uncontrolled vs NN controller, "
+                "controller and enrichment effects separated",
+    config_type=Config, run=run, plot=plot, checks=checks,
+    quick={"n_steps": 1500, "switch_on": 500}))

@@ -1,0 +1,22 @@
+"""Experiment abukhalaf2006_hinf_pi: C3 and the S1-07 pole-placement caveat (generic quick/full
+checks: test_all_experiments.py)."""
+
+import numpy as np
+
+from adpkit.reproductions import get_experiment
+
+
+def test_quick_metrics(quick_run):
+    m = quick_run("abukhalaf2006_hinf_pi").result.metrics
+    assert m["lq_P_error"] < 1e-9
+    # the pole-placement u0's closed loop has an L2 gain above gamma: its inner loop must fail
+    assert m["pp_u0_closed_loop_hinf_norm"] > 10.0 > m["lqr_u0_closed_loop_hinf_norm"]
+    assert m["con_max_abs_u"] <= 2.0
+
+
+def test_deterministic():
+    exp = get_experiment("abukhalaf2006_hinf_pi")
+    cfg = exp.make_config(quick=True)
+    a = exp.run(cfg, np.random.default_rng(1))
+    b = exp.run(cfg, np.random.default_rng(1))
+    np.testing.assert_array_equal(a.arrays["nl_weights"], b.arrays["nl_weights"])
