@@ -19,7 +19,7 @@ $(VENV)/.test-installed: $(BIN)/python pyproject.toml Makefile
 	touch $@
 
 demo: $(VENV)/.demo-installed
-	OPENBLAS_NUM_THREADS=1 $(BIN)/adpkit reproduce --quick --out $(OUT)
+	OPENBLAS_NUM_THREADS=1 $(BIN)/adpkit reproduce --quick --force --out $(OUT)
 	@echo "Results: $(abspath $(OUT))/  (report: $(abspath $(OUT))/summary.md)"
 
 test: $(VENV)/.test-installed

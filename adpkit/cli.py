@@ -54,7 +54,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = None if args.no_write else Path(args.out)
     if not args.json:
         print(f"running {exp.name}{' (quick)' if args.quick else ''} ...", file=sys.stderr)
-    record = run_experiment(exp, config, seed=args.seed, out=out, figures=not args.no_plots)
+    record = run_experiment(exp, config, seed=args.seed, out=out, figures=not args.no_plots,
+                            force=args.force)
     if args.json:
         print(json.dumps(metrics_payload(record)))
     else:
@@ -73,6 +74,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from adpkit.reproductions import registry
     from adpkit.reproductions._runner import (
+        is_complete_run,
         metrics_payload,
         run_experiment,
         summary_markdown,
@@ -86,27 +88,42 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             print(f"error: unknown experiment {n!r}; registered: {', '.join(reg)}", file=sys.stderr)
             return 2
     out = Path(args.out)
+    existing = [n for n in names if is_complete_run(out / n)]
+    if existing and not args.force:
+        print(
+            f"error: {out} already holds complete runs of {', '.join(existing)}; pass --force to "
+            "replace the files those runs wrote (your own files are kept), or choose another "
+            "--out. Nothing was computed.",
+            file=sys.stderr,
+        )
+        return 2
+    summary = out / "summary.md"
     records, failures = [], {}
+
+    def write_summary(pending: list[str]) -> None:
+        payloads = [metrics_payload(r) for r in records]
+        write_text_atomic(summary, summary_markdown(payloads, failures, pending=pending))
+
+    write_summary(names)  # until the last experiment ends, the summary says INCOMPLETE
     t_all = time.perf_counter()
     for i, name in enumerate(names, 1):
         exp = reg[name]
         print(f"[{i}/{len(names)}] {name} ...", file=sys.stderr, flush=True)
         try:
             config = exp.make_config(quick=args.quick)
-            rec = run_experiment(exp, config, seed=args.seed, out=out, figures=not args.no_plots)
+            rec = run_experiment(exp, config, seed=args.seed, out=out, figures=not args.no_plots,
+                                 force=args.force)
         except Exception as exc:  # one failing experiment must not lose the others' results
             failures[name] = f"{type(exc).__name__}: {exc}".replace("|", "/").replace("\n", " ")
             print(f"[{i}/{len(names)}] {name} FAILED: {failures[name]}", file=sys.stderr)
             if args.verbose:
                 traceback.print_exc()
-            continue
-        records.append(rec)
-        status = "pass" if rec.passed else "FAIL"
-        print(
-            f"[{i}/{len(names)}] {name} {status} ({rec.seconds:.1f}s)", file=sys.stderr, flush=True
-        )
-    summary = out / "summary.md"
-    write_text_atomic(summary, summary_markdown([metrics_payload(r) for r in records], failures))
+        else:
+            records.append(rec)
+            status = "pass" if rec.passed else "FAIL"
+            print(f"[{i}/{len(names)}] {name} {status} ({rec.seconds:.1f}s)", file=sys.stderr,
+                  flush=True)
+        write_summary(names[i:])
     n_fail = sum(not r.passed for r in records) + len(failures)
     print(
         f"{len(records) + len(failures)} experiments in {time.perf_counter() - t_all:.1f}s, "
@@ -131,25 +148,28 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         plots=args.plots,
         log=lambda msg: print(msg, file=sys.stderr, flush=True),
     )
-    print(f"sweep table: {table.resolve()}")
-    return 0
+    print(f"sweep table: {table.path.resolve()} ({table.n_ok} run, {table.n_errors} failed, "
+          f"{table.n_elsewhere} running elsewhere)")
+    return 1 if table.n_errors else 0
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from adpkit.reproductions._runner import (
-        load_completed_runs,
-        summary_markdown,
-        write_text_atomic,
-    )
+    from adpkit.reproductions._runner import scan_runs, summary_markdown, write_text_atomic
 
     out = Path(args.out)
-    payloads = load_completed_runs(out)
+    payloads, problems = scan_runs(out)
+    for name, why in problems.items():
+        print(f"error: run folder {out / name}: {why}", file=sys.stderr)
     if not payloads:
         print(f"error: no complete run folders in {out}", file=sys.stderr)
         return 2
     summary = out / "summary.md"
-    write_text_atomic(summary, summary_markdown(payloads, {}))
+    write_text_atomic(summary, summary_markdown(payloads, {}, problems=problems))
     print(f"{len(payloads)} runs; report: {summary.resolve()}")
+    if problems:
+        print(f"{len(problems)} run folder(s) left out as corrupt or incomplete: "
+              f"{', '.join(problems)}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -176,6 +196,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-write", action="store_true", help="do not write a run folder")
     s.add_argument("--no-plots", action="store_true", help="skip the figures")
     s.add_argument("--strict", action="store_true", help="exit 1 when a check fails")
+    s.add_argument("--force", action="store_true",
+                   help="replace an existing complete run (only the files it wrote)")
     s.set_defaults(func=_cmd_run)
 
     s = sub.add_parser("reproduce", help="run every registered experiment and write summary.md")
@@ -186,6 +208,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-plots", action="store_true")
     s.add_argument("--strict", action="store_true", help="exit 1 when a check fails")
     s.add_argument("--verbose", action="store_true", help="print tracebacks of failures")
+    s.add_argument("--force", action="store_true",
+                   help="replace existing complete runs (only the files they wrote)")
     s.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("report", help="rebuild summary.md from the complete run folders in --out")

@@ -64,6 +64,15 @@ class SerializationError(AdpkitError, ValueError):
     """An object cannot be saved (a lambda, an open file) or a file cannot be loaded."""
 
 
+class RunFolderError(AdpkitError, OSError):
+    """A run folder cannot be written: it holds a finished run, another process writes it, or
+    the output location is not writable. Nothing was computed or deleted."""
+
+
+class RunFolderBusyError(RunFolderError):
+    """Another process holds the run folder's lock (it is writing that run now)."""
+
+
 class MissingDependencyError(AdpkitError, ImportError):
     """An optional dependency is not installed; the message names the pip extra."""
 

@@ -138,7 +138,7 @@ def test_failed_write_leaves_no_folder(tmp_path):
     res = Result(metrics={"a": 1.0}, arrays={"x": np.zeros(3)})
     with pytest.raises(KeyboardInterrupt):
         write_run_folder(tmp_path / "exp", "exp", ToyConfig(), 0, res, [], {"fig": Boom()}, 0.0)
-    assert list(tmp_path.iterdir()) == []
+    assert [p.name for p in tmp_path.iterdir()] == [".exp.lock"]  # only the writers' lock file
 
 
 def test_killed_process_never_leaves_a_complete_looking_folder(tmp_path):

@@ -1,26 +1,46 @@
-"""Run an experiment and write its folder atomically.
+"""Run an experiment and write its folder atomically, without ever losing a file.
 
-A run folder ``OUT/NAME`` holds ``config.json``, ``metrics.json`` (metrics, checks, notes and
-``"complete": true``), ``arrays.npz`` and the figures as PNG. It is assembled in a hidden
-temporary folder and renamed into place only when everything is written, so a killed process
-never leaves a folder named ``NAME`` that looks complete.
+A run folder ``OUT/NAME`` holds ``config.json``, ``metrics.json`` (metrics, checks, notes, the
+list ``files`` of everything the run wrote, and ``"complete": true``), ``arrays.npz`` and the
+figures as PNG. The rules:
+
+- The files are assembled in a hidden temporary folder ``.NAME.partial-*`` and moved into place
+  with ``metrics.json`` last, so a killed process never leaves a folder that looks complete.
+- adpkit never deletes a file it did not write. A folder that already holds a complete run is
+  refused (:class:`~adpkit.errors.RunFolderError`) unless ``force``; with ``force`` only the
+  files listed in the old run's ``files`` are replaced, and the user's own files stay.
+- One writer at a time: a lock (``OUT/.NAME.lock``, ``flock``) is taken before anything is
+  computed and held until the folder is written; a second writer is refused at once. The
+  output location's writability is checked at the same moment, before any computation.
+- Under the lock, stale ``.NAME.partial-*`` folders of killed runs are removed (adpkit wrote
+  them, and no other writer can be using them).
+- A folder is complete only when its ``metrics.json`` parses, has the expected keys, says
+  ``complete`` and every file in ``files`` exists (:func:`inspect_run`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import fcntl
 import json
 import os
 import shutil
 import tempfile
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from adpkit.errors import RunFolderBusyError, RunFolderError
 from adpkit.reproductions.base import Check, Experiment, Result
+
+#: keys every metrics.json written by adpkit has
+PAYLOAD_KEYS = ("experiment", "seed", "metrics", "checks", "passed", "notes", "seconds")
+_HELD_LOCKS: dict[str, int] = {}
 
 
 @dataclass(frozen=True)
@@ -75,26 +95,103 @@ def run_experiment(
     out: str | os.PathLike[str] | None = None,
     figures: bool = True,
     folder: str | os.PathLike[str] | None = None,
+    *,
+    force: bool = False,
+    meta: dict[str, Any] | None = None,
 ) -> RunRecord:
     """Run ``experiment`` with ``config`` and ``np.random.default_rng(seed)``.
 
     The run folder is ``out/<experiment name>`` (or ``folder`` when given); nothing is written
-    when both are None.
+    when both are None. Before anything is computed the folder is locked and checked: a
+    complete run there is refused unless ``force`` (module docstring). ``meta`` is stored in
+    metrics.json (sweeps record their point there).
     """
-    t0 = time.perf_counter()
-    result = experiment.run(config, np.random.default_rng(seed))
-    seconds = time.perf_counter() - t0
-    checks = evaluate_checks(experiment.checks(config), result.metrics)
     target = Path(folder) if folder is not None else None
     if target is None and out is not None:
         target = Path(out) / experiment.name
-    written = None
-    if target is not None:
-        figs = dict(experiment.plot(result)) if (figures and experiment.plot is not None) else {}
-        written = write_run_folder(
-            target, experiment.name, config, seed, result, checks, figs, seconds
-        )
+    with contextlib.ExitStack() as stack:
+        if target is not None:
+            stack.enter_context(claim_run_folder(target, force=force))
+        t0 = time.perf_counter()
+        result = experiment.run(config, np.random.default_rng(seed))
+        seconds = time.perf_counter() - t0
+        checks = evaluate_checks(experiment.checks(config), result.metrics)
+        written = None
+        if target is not None:
+            figs = (
+                dict(experiment.plot(result)) if (figures and experiment.plot is not None) else {}
+            )
+            written = write_run_folder(
+                target, experiment.name, config, seed, result, checks, figs, seconds,
+                force=force, meta=meta,
+            )
     return RunRecord(experiment.name, config, seed, result, checks, seconds, written)
+
+
+@contextlib.contextmanager
+def claim_run_folder(target: str | os.PathLike[str], *, force: bool = False) -> Iterator[Path]:
+    """Lock ``target`` for this process and check it can be written (module docstring).
+
+    Re-entrant within a process. Raises :class:`RunFolderError` when another process holds the
+    lock, the location is not writable, or ``target`` holds a complete run and not ``force``.
+    """
+    target = Path(target).absolute()
+    key = str(target)
+    if key in _HELD_LOCKS:
+        yield target
+        return
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(target.parent / f".{target.name}.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise RunFolderError(
+            f"cannot write results to {target.parent}: {exc.strerror or exc}; choose another "
+            "--out (nothing was computed)"
+        ) from exc
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            other = os.pread(fd, 64, 0).decode(errors="replace").strip() or "unknown"
+            raise RunFolderBusyError(
+                f"another adpkit process (pid {other}) is writing {target}; wait for it to "
+                "finish or choose another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        _check_writable(target.parent)
+        if not force and is_complete_run(target):
+            raise RunFolderError(
+                f"{target} already holds a complete run; pass --force (force=True) to replace "
+                "the files that run wrote (your own files in it are kept), or choose another "
+                "--out"
+            )
+        _remove_stale_partials(target)
+        _HELD_LOCKS[key] = fd
+        try:
+            yield target
+        finally:
+            del _HELD_LOCKS[key]
+    finally:
+        os.close(fd)  # releases the flock
+
+
+def _check_writable(parent: Path) -> None:
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".adpkit-write-test-", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise RunFolderError(
+            f"cannot write results to {parent}: {exc.strerror or exc}; choose another --out "
+            "(nothing was computed)"
+        ) from exc
+
+
+def _remove_stale_partials(target: Path) -> None:
+    """Temporary folders of killed writers of ``target`` (only callable under its lock)."""
+    for stale in target.parent.glob(f".{target.name}.partial-*"):
+        shutil.rmtree(stale, ignore_errors=True)
 
 
 def _jsonable(obj: Any) -> Any:
@@ -135,32 +232,42 @@ def write_run_folder(
     checks: list[CheckOutcome],
     figures: dict[str, Any],
     seconds: float,
+    *,
+    force: bool = False,
+    meta: dict[str, Any] | None = None,
 ) -> Path:
-    """Write the run folder in a temporary sibling, then rename it onto ``target``."""
+    """Write the run folder in a temporary sibling, then move it into ``target``.
+
+    Takes the folder's lock (re-entrant) and follows the rules of the module docstring.
+    """
     target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
-    try:
-        (tmp / "config.json").write_text(
-            json.dumps({"experiment": name, "seed": seed, "config": _jsonable(config)}, indent=2)
-        )
-        # allow_pickle is numpy's default, passed explicitly so that type checkers do not match
-        # the **arrays mapping against that bool parameter
-        np.savez_compressed(
-            tmp / "arrays.npz",
-            allow_pickle=True,
-            **{k: np.asarray(v) for k, v in result.arrays.items()},
-        )
-        for fig_name, fig in figures.items():
-            fig.savefig(tmp / f"{fig_name}.png", dpi=110, bbox_inches="tight")
-            _close(fig)
-        record = RunRecord(name, config, seed, result, checks, seconds, target)
-        payload = metrics_payload(record) | {"complete": True}
-        (tmp / "metrics.json").write_text(json.dumps(payload, indent=2))
-        _replace_dir(tmp, target)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    with claim_run_folder(target, force=force):
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=target.parent))
+        try:
+            (tmp / "config.json").write_text(
+                json.dumps({"experiment": name, "seed": seed, "config": _jsonable(config)},
+                           indent=2)
+            )
+            # allow_pickle is numpy's default, passed explicitly so that type checkers do not
+            # match the **arrays mapping against that bool parameter
+            np.savez_compressed(
+                tmp / "arrays.npz",
+                allow_pickle=True,
+                **{k: np.asarray(v) for k, v in result.arrays.items()},
+            )
+            for fig_name, fig in figures.items():
+                fig.savefig(tmp / f"{fig_name}.png", dpi=110, bbox_inches="tight")
+                _close(fig)
+            files = sorted(p.name for p in tmp.iterdir()) + ["metrics.json"]
+            record = RunRecord(name, config, seed, result, checks, seconds, target)
+            payload = metrics_payload(record) | {"files": files, "complete": True}
+            if meta:
+                payload["meta"] = _jsonable(meta)
+            (tmp / "metrics.json").write_text(json.dumps(payload, indent=2))
+            _install(tmp, target)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     return target
 
 
@@ -170,26 +277,73 @@ def _close(fig: Any) -> None:
     plt.close(fig)
 
 
-def _replace_dir(src: Path, dst: Path) -> None:
-    """Rename ``src`` onto ``dst``; an existing ``dst`` is moved aside first, then removed."""
-    old = None
-    if dst.exists():
-        old = Path(tempfile.mkdtemp(prefix=f".{dst.name}.old-", dir=dst.parent))
-        os.replace(dst, old / dst.name)
-    os.replace(src, dst)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+def _files_written_by_adpkit(folder: Path) -> list[str]:
+    """The files an earlier run wrote into ``folder``: its metrics.json ``files`` list, or the
+    three fixed names for a folder whose metrics.json is unreadable or older."""
+    fixed = ["config.json", "arrays.npz", "metrics.json"]
+    try:
+        listed = json.loads((folder / "metrics.json").read_text()).get("files")
+    except (OSError, ValueError, AttributeError):
+        return fixed
+    if not isinstance(listed, list):
+        return fixed
+    safe = [f for f in listed if isinstance(f, str) and "/" not in f and not f.startswith(".")]
+    return sorted(set(safe) | set(fixed))
+
+
+def _install(src: Path, dst: Path) -> None:
+    """Move the files of ``src`` into ``dst``, metrics.json last; remove ``src``.
+
+    A new ``dst`` is one rename. Into an existing folder: the old metrics.json goes first (the
+    folder stops looking complete), then the other files the old run wrote and the new run does
+    not replace, then the new files, the new metrics.json last. Files adpkit did not write are
+    never touched.
+    """
+    if not dst.exists():
+        os.replace(src, dst)
+        return
+    if not dst.is_dir():
+        raise RunFolderError(f"{dst} exists and is not a folder; choose another --out")
+    new = {p.name for p in src.iterdir()}
+    old_files = _files_written_by_adpkit(dst)
+    (dst / "metrics.json").unlink(missing_ok=True)
+    for old in old_files:
+        if old not in new:
+            (dst / old).unlink(missing_ok=True)
+    for f in sorted(new - {"metrics.json"}):
+        os.replace(src / f, dst / f)
+    os.replace(src / "metrics.json", dst / "metrics.json")
+    src.rmdir()
+
+
+def inspect_run(folder: str | os.PathLike[str]) -> str | None:
+    """None for a complete run folder, else what is wrong with it (in words)."""
+    folder = Path(folder)
+    p = folder / "metrics.json"
+    if folder.name.startswith("."):
+        return "a hidden temporary folder"
+    if not p.is_file():
+        return "no metrics.json (the run did not finish)"
+    try:
+        payload = json.loads(p.read_text())
+    except (OSError, ValueError) as exc:
+        return f"metrics.json is corrupt ({exc})"
+    if not isinstance(payload, dict):
+        return "metrics.json is not a JSON object"
+    missing = [k for k in PAYLOAD_KEYS if k not in payload]
+    if missing:
+        return f"metrics.json lacks {', '.join(missing)}"
+    if payload.get("complete") is not True:
+        return "metrics.json does not say complete (the run did not finish)"
+    absent = [f for f in payload.get("files", []) if not (folder / str(f)).is_file()]
+    if absent:
+        return f"files of the run are missing: {', '.join(map(str, absent))}"
+    return None
 
 
 def is_complete_run(folder: str | os.PathLike[str]) -> bool:
-    """True only for a run folder whose metrics.json was written by a finished run."""
-    p = Path(folder) / "metrics.json"
-    if Path(folder).name.startswith(".") or not p.is_file():
-        return False
-    try:
-        return bool(json.loads(p.read_text()).get("complete"))
-    except (OSError, ValueError):
-        return False
+    """True only for a run folder written by a finished run and still whole."""
+    return inspect_run(folder) is None
 
 
 def write_text_atomic(path: Path, text: str) -> None:
@@ -201,14 +355,36 @@ def write_text_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def summary_markdown(payloads: list[dict[str, Any]], failures: dict[str, str]) -> str:
-    """The ``summary.md`` table: experiment, metric, value, reference, tolerance, pass/fail.
+def summary_markdown(
+    payloads: list[dict[str, Any]],
+    failures: dict[str, str],
+    *,
+    pending: list[str] | None = None,
+    problems: dict[str, str] | None = None,
+) -> str:
+    """The ``summary.md`` report: which runs it covers, then one row per check.
 
-    ``payloads`` are :func:`metrics_payload` objects (the contents of metrics.json files).
+    ``payloads`` are :func:`metrics_payload` objects (the contents of metrics.json files),
+    ``failures`` experiments that raised, ``pending`` experiments not run yet (an unfinished
+    ``reproduce``: the summary then says INCOMPLETE at the top), ``problems`` run folders that
+    are corrupt or incomplete (:func:`scan_runs`).
     """
-    lines = [
-        "# adpkit reproduction summary",
-        "",
+    pending = list(pending or [])
+    problems = dict(problems or {})
+    n_done = len(payloads) + len(failures)
+    lines = ["# adpkit reproduction summary", ""]
+    if pending:
+        lines += [
+            f"**INCOMPLETE**: {n_done} of {n_done + len(pending)} experiments finished; not run "
+            f"(yet): {', '.join(pending)}. The run was interrupted or is still going.", "",
+        ]
+    if problems:
+        lines += ["**Run folders left out** (corrupt or incomplete):", ""]
+        lines += [f"- `{name}`: {why}" for name, why in problems.items()]
+        lines.append("")
+    covered = ", ".join(f"{p['experiment']} (seed {p['seed']})" for p in payloads)
+    lines += [f"Runs covered: {covered or 'none'}.", ""]
+    lines += [
         "| experiment | metric | value | reference | tolerance | pass/fail | source |",
         "|---|---|---|---|---|---|---|",
     ]
@@ -232,8 +408,19 @@ def summary_markdown(payloads: list[dict[str, Any]], failures: dict[str, str]) -
     return "\n".join(lines)
 
 
-def load_completed_runs(out: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """metrics.json payloads of every complete run folder directly below ``out``, by name."""
+def scan_runs(out: str | os.PathLike[str]) -> tuple[list[dict[str, Any]], dict[str, str]]:
+    """(payloads of the complete run folders directly below ``out``, by name; {folder: what is
+    wrong} for every other folder that looks like a run: it has a metrics.json, a config.json
+    or an arrays.npz). Hidden temporary folders and a sweep's ``sweep`` store are not runs."""
     root = Path(out)
     folders = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
-    return [json.loads((f / "metrics.json").read_text()) for f in folders if is_complete_run(f)]
+    payloads, problems = [], {}
+    for f in folders:
+        if f.name.startswith("."):
+            continue
+        why = inspect_run(f)
+        if why is None:
+            payloads.append(json.loads((f / "metrics.json").read_text()))
+        elif any((f / name).exists() for name in ("metrics.json", "config.json", "arrays.npz")):
+            problems[f.name] = why
+    return payloads, problems
