@@ -36,6 +36,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from adpkit._linalg import as_generator
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_last_axis, check_positive
 from adpkit.errors import DivergenceError, InvalidParameterError
@@ -182,16 +183,19 @@ class DawEngine(DiscreteTimeSystem):
         raise DivergenceError(f"fixed_point: Newton did not converge in {max_iter} iterations "
                               f"(residual {np.max(np.abs(r)):.3g})")
 
-    def sample_noise(self, rng: np.random.Generator, shape: tuple[int, ...]) -> FloatArray:
-        """d = [AF s_AF xi1, MF s_MF xi2], xi ~ N(0, 1), shape ``shape + (2,)``."""
-        xi = rng.standard_normal(shape + (2,))
+    def sample_noise(self, rng: np.random.Generator | int, shape: tuple[int, ...]) -> FloatArray:
+        """d = [AF s_AF xi1, MF s_MF xi2], xi ~ N(0, 1), shape ``shape + (2,)``.
+
+        ``rng`` is a Generator or an int seed.
+        """
+        xi = as_generator(rng).standard_normal(shape + (2,))
         return xi * np.array([self.AF * self.noise_AF, self.MF * self.noise_MF])
 
     def rollout(
         self,
         x0: ArrayLike,
         n_steps: int,
-        rng: np.random.Generator | None = None,
+        rng: np.random.Generator | int | None = None,
         *,
         noise: ArrayLike | None = None,
         policy: EnginePolicy | None = None,
@@ -202,7 +206,8 @@ class DawEngine(DiscreteTimeSystem):
         ----------
         x0 : (2,) or (B, 2) initial masses
         n_steps : number of cycles T
-        rng : draws d (:meth:`sample_noise`) when ``noise`` is not given
+        rng : draws d (:meth:`sample_noise`) when ``noise`` is not given (a Generator or an
+            int seed; one of ``rng`` and ``noise`` is required)
         noise : optional (T, 2) or (T, B, 2) disturbances d(k) (e.g. the same noise for two runs)
         policy : u(k) = policy(y(k), k) from the measured heat release y(k) of burn k (default 0)
 
@@ -219,7 +224,10 @@ class DawEngine(DiscreteTimeSystem):
         if T < 1:
             raise InvalidParameterError(f"n_steps must be >= 1, got {n_steps!r}")
         if noise is None:
-            rng = np.random.default_rng() if rng is None else rng
+            if rng is None:
+                raise InvalidParameterError(
+                    "rollout needs rng (a Generator or an int seed) to draw the noise, or the "
+                    "noise itself; nothing is seeded silently")
             d = self.sample_noise(rng, (T, B))
         else:
             d = as_float_array("noise", noise)

@@ -34,65 +34,58 @@ Critic (action-dependent, inputs x^, y, u): Q^(k) = W_3^T p(c(k)), c = (e1/x1d, 
   the monomials of degree <= 2 of c; utility r(k) = c1^2 + c2^2 + rho c3^2; temporal difference
     delta(k) = r(k) + gamma Q^(k) - Q^(k-1),   W_3 <- W_3 + alpha_3 delta p(k-1) / (1 + |p|^2).
 
-Every weight is bounded by ``weight_bound``; a non-finite or larger weight or estimate stops the
-run with :class:`DivergenceError`. The learner state is explicit (:class:`EngineControllerState`)
-and :meth:`EngineController.step` is a pure function of (state, y).
+Every weight is bounded by ``weight_bound``; a non-finite or larger weight or estimate raises
+:class:`DivergenceError` from :meth:`EngineController.step` (:func:`run_closed_loop` turns it
+into status DIVERGED with ``throw=False``). The learner state is explicit
+(:class:`EngineControllerState`) and :meth:`EngineController.step` is a pure function of
+(state, y).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
+from adpkit._linalg import as_generator
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_positive
 from adpkit.applications.engine import DawEngine
 from adpkit.errors import DivergenceError, InvalidParameterError
+from adpkit.options import Options, option, resolve_options
+from adpkit.solution import Solution, Status, finish
 
 
 @dataclass(frozen=True)
-class EngineControllerOptions:
+class EngineControllerOptions(Options):
     """Gains of :class:`EngineController` (none is in the source: defaults chosen in trials).
 
     Attributes
     ----------
-    alpha_o, alpha_1, alpha_2, alpha_3 : observer, action NN1, action NN2 and critic rates
+    alpha_o, alpha_1, alpha_2, alpha_3 : observer, action NN1, action NN2 and critic rates, in
+        [0, 2) (the normalized laws alpha s e / (1 + |s|^2) contract for alpha < 2)
     l1, l2 : observer output-injection gains (None: R F and F, i.e. y used directly)
     l5 : outer-loop gain, e1(k+2) = l5 e1(k+1) (|l5| < 1)
-    beta : weight of the critic signal in the action-NN errors
-    gamma, rho : critic discount and input weight of the utility
-    n_hidden : hidden units of each NN (plus a bias unit)
-    weight_bound : DivergenceError beyond this weight norm
+    beta : weight of the critic signal in the action-NN errors (>= 0)
+    gamma : critic discount, in [0, 1)
+    rho : input weight of the utility (>= 0)
+    n_hidden : hidden units of each NN (plus a bias unit), >= 1
+    weight_bound : DivergenceError beyond this weight norm (> 0)
     """
 
-    alpha_o: float = 0.2
-    alpha_1: float = 0.05
-    alpha_2: float = 0.05
-    alpha_3: float = 0.05
+    alpha_o: float = option(0.2, ge=0.0, lt=2.0)
+    alpha_1: float = option(0.05, ge=0.0, lt=2.0)
+    alpha_2: float = option(0.05, ge=0.0, lt=2.0)
+    alpha_3: float = option(0.05, ge=0.0, lt=2.0)
     l1: float | None = None
     l2: float | None = None
-    l5: float = 0.0
-    beta: float = 0.05
-    gamma: float = 0.5
-    rho: float = 0.01
-    n_hidden: int = 10
-    weight_bound: float = 1e3
-
-    def __post_init__(self) -> None:
-        for name in ("alpha_o", "alpha_1", "alpha_2", "alpha_3", "beta", "rho"):
-            check_positive(name, getattr(self, name), allow_zero=True)
-        for name in ("alpha_o", "alpha_1", "alpha_2", "alpha_3"):
-            if getattr(self, name) >= 2.0:
-                raise InvalidParameterError(f"{name} must be < 2 (normalized law), got "
-                                            f"{getattr(self, name)!r}")
-        if not -1.0 < float(self.l5) < 1.0:
-            raise InvalidParameterError(f"l5 must lie in (-1, 1), got {self.l5!r}")
-        if not 0.0 <= float(self.gamma) < 1.0:
-            raise InvalidParameterError(f"gamma must lie in [0, 1), got {self.gamma!r}")
-        if int(self.n_hidden) < 1:
-            raise InvalidParameterError(f"n_hidden must be >= 1, got {self.n_hidden!r}")
-        check_positive("weight_bound", self.weight_bound)
+    l5: float = option(0.0, gt=-1.0, lt=1.0)
+    beta: float = option(0.05, ge=0.0)
+    gamma: float = option(0.5, ge=0.0, lt=1.0)
+    rho: float = option(0.01, ge=0.0)
+    n_hidden: int = option(10, ge=1)
+    weight_bound: float = option(1e3, gt=0.0)
 
 
 @dataclass(frozen=True)
@@ -137,16 +130,18 @@ class EngineController:
     engine : the :class:`DawEngine` whose structure (AF, MF, R, F) the controller uses; its CE
         parameters are NOT used (CE is learned)
     x1d, x2d : operating targets of air and fuel mass (e.g. the deterministic fixed point)
-    rng : draws the fixed random hidden-layer input weights
-    options : :class:`EngineControllerOptions`
+    rng : draws the fixed random hidden-layer input weights (a Generator or an int seed)
+    options : :class:`EngineControllerOptions`, or its fields as keywords (``**kwargs``)
     """
 
-    def __init__(self, engine: DawEngine, x1d: float, x2d: float, rng: np.random.Generator,
-                 options: EngineControllerOptions | None = None) -> None:
+    def __init__(self, engine: DawEngine, x1d: float, x2d: float,
+                 rng: np.random.Generator | int,
+                 options: EngineControllerOptions | None = None, **kwargs: Any) -> None:
         self.engine = engine
         self.x1d = check_positive("x1d", x1d)
         self.x2d = check_positive("x2d", x2d)
-        self.options = EngineControllerOptions() if options is None else options
+        self.options = resolve_options(EngineControllerOptions, options, kwargs)
+        rng = as_generator(rng)
         o, e = self.options, engine
         self.l1 = e.R * e.F if o.l1 is None else float(o.l1)
         self.l2 = e.F if o.l2 is None else float(o.l2)
@@ -255,11 +250,32 @@ class EngineController:
         return new, float(u)
 
 
-@dataclass(frozen=True)
-class ClosedLoopRun:
-    """A closed-loop engine run: states (T+1, 2), estimates x^ (T+1, 2), heat release y (T,),
-    inputs u (T,), weight norms (T+1, 4) of W_o, W_1, W_2, W_3, the switch-on cycle and the
-    observer's output estimates y^ (T,) (y^(k) before y(k) is measured)."""
+@dataclass(frozen=True, eq=False)
+class ClosedLoopRun(Solution):
+    """A closed-loop engine run (a :class:`~adpkit.Solution`).
+
+    Attributes
+    ----------
+    states : (T+1, 2) true masses x(k)
+    estimates : (T+1, 2) observer estimates x^(k)
+    heat_release : (T,) y(k)
+    inputs : (T,) u(k)
+    weight_norms : (T+1, 4) norms of W_o, W_1, W_2, W_3
+    switch_on : the cycle at which u was first applied
+    output_estimates : (T,) the observer's y^(k), before y(k) is measured
+    final_state : the learner state after the last cycle (:class:`EngineControllerState`), from
+        which :meth:`EngineController.step` continues the run
+
+    ``n_iter`` is the number of cycles T run. ``status`` is SUCCESS, or DIVERGED when the
+    controller or the plant left its bounds at cycle ``n_iter + 1`` (``throw=False``); the arrays
+    then hold the cycles before it.
+
+    There is no standalone ``policy(x, t)``: the controller is a dynamic output feedback. Its
+    u(k) depends on the observer's estimate x^(k), its output y^(k), the measured y(k) and the
+    targets carried from cycle k-1 (``final_state``), not on the plant state x alone; a static
+    law u(x) would be a different controller. ``policy`` raises NotAvailableError (the base
+    rule); continue the learned controller with ``controller.step(run.final_state, y)``.
+    """
 
     states: FloatArray
     estimates: FloatArray
@@ -267,12 +283,13 @@ class ClosedLoopRun:
     inputs: FloatArray
     weight_norms: FloatArray
     switch_on: int
-    output_estimates: FloatArray | None = None
+    output_estimates: FloatArray
+    final_state: EngineControllerState
 
 
 def run_closed_loop(engine: DawEngine, controller: EngineController, x0: ArrayLike,
                     noise: ArrayLike, switch_on: int = 0,
-                    x_hat0: ArrayLike | None = None) -> ClosedLoopRun:
+                    x_hat0: ArrayLike | None = None, *, throw: bool = True) -> ClosedLoopRun:
     """Simulate the engine with ``controller`` in the loop on the given disturbances.
 
     Parameters
@@ -282,6 +299,10 @@ def run_closed_loop(engine: DawEngine, controller: EngineController, x0: ArrayLi
     noise : (T, 2) disturbances d(k) (:meth:`DawEngine.sample_noise`), so that runs with and
         without control can share the same noise
     switch_on : cycle at which u is applied (before it the observer and critic run, u = 0)
+    x_hat0 : the observer's initial estimate (default the controller's targets)
+    throw : with True a divergence (a weight beyond ``weight_bound``, a non-finite y, or the
+        plant leaving x1 > 0, x2 >= 0) raises :class:`DivergenceError`; with False the run
+        returns with status DIVERGED and the cycles before the divergence
     """
     d = as_float_array("noise", noise, ndim=2)
     T = d.shape[0]
@@ -299,14 +320,24 @@ def run_closed_loop(engine: DawEngine, controller: EngineController, x0: ArrayLi
     norms = np.empty((T + 1, 4))
     X[0], Xh[0] = x, state.x_hat
     norms[0] = 0.0
+    status, message, done = Status.SUCCESS, f"ran {T} cycles", T
     for k in range(T):
-        y[k] = float(engine.heat_release(X[k]))
-        y_hat[k] = controller.output_estimate(state)
-        state, u[k] = controller.step(state, y[k], active=k >= switch_on)
-        nxt = engine.f(X[k]) + np.array([0.0, u[k]]) + d[k]
-        if np.any(nxt[0] <= 0) or nxt[1] < 0 or not np.all(np.isfinite(nxt)):
-            raise DivergenceError(f"closed loop left the physical region at cycle {k + 1}: "
-                                  f"x = {nxt}")
+        try:
+            y[k] = float(engine.heat_release(X[k]))
+            y_hat[k] = controller.output_estimate(state)
+            state_next, u[k] = controller.step(state, y[k], active=k >= switch_on)
+            nxt = engine.f(X[k]) + np.array([0.0, u[k]]) + d[k]
+            if np.any(nxt[0] <= 0) or nxt[1] < 0 or not np.all(np.isfinite(nxt)):
+                raise DivergenceError(f"closed loop left the physical region at cycle {k + 1}: "
+                                      f"x = {nxt}")
+        except DivergenceError as exc:
+            status, message, done = Status.DIVERGED, str(exc), k
+            break
+        state = state_next
         X[k + 1], Xh[k + 1] = nxt, state.x_hat
         norms[k + 1] = [np.linalg.norm(w) for w in (state.W_o, state.W_1, state.W_2, state.W_3)]
-    return ClosedLoopRun(X, Xh, y, u, norms, int(switch_on), y_hat)
+    run = ClosedLoopRun(
+        X[:done + 1], Xh[:done + 1], y[:done], u[:done], norms[:done + 1], int(switch_on),
+        y_hat[:done], state, status=status, message=message, n_iter=done,
+        stats={"max_weight_norm": float(norms[:done + 1].max())})
+    return finish(run, throw)

@@ -28,9 +28,11 @@ descent on ||e(k+1)||^2 / 2 and -Gamma ||e(k+1)|| W_c the damping decoded from t
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
+from adpkit._linalg import as_generator
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_last_axis, check_positive
 from adpkit.applications.unicycle import LookAheadUnicycle
@@ -38,8 +40,10 @@ from adpkit.bases.base import Basis
 from adpkit.bases.neural import GaussianRBFBasis
 from adpkit.bases.polynomial import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
-from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
+from adpkit.errors import InvalidParameterError, ShapeError
 from adpkit.learners.online_tracker import OnlineTracker, OnlineTrackerOptions
+from adpkit.options import Options, option, resolve_options
+from adpkit.solution import Solution, Status, finish
 
 
 def formation_tracker(robot: LookAheadUnicycle, desired: ArrayLike, k0: float,
@@ -74,46 +78,79 @@ def formation_tracker(robot: LookAheadUnicycle, desired: ArrayLike, k0: float,
 
 
 @dataclass(frozen=True)
-class NNFormationOptions:
+class NNFormationOptions(Options):
     """Tuning of :class:`NNFormationController` (none of it is in the source).
 
     Attributes
     ----------
-    K : diagonal of the error gain K (default 0.3: the contraction |1 - 1.3| of the optimal
-        loop's initial control, so both start from the same closed-loop rate)
-    alpha : learning rate (alpha ||sigma||^2 < 1 keeps the step stable)
-    Gamma : damping of the update
-    noise_variance : probing noise added to x_{k+1}, as in the tracker (same draws for the
-        same rng)
-    state_bound, weight_bound : DivergenceError beyond these
+    K : diagonal of the error gain K, in [0, 1) (default 0.3: the contraction |1 - 1.3| of the
+        optimal loop's initial control, so both start from the same closed-loop rate)
+    alpha : learning rate, >= 0 (alpha ||sigma||^2 < 1 keeps the step stable)
+    Gamma : damping of the update, in [0, 1)
+    noise_variance : probing noise added to x_{k+1}, >= 0, as in the tracker (same draws for
+        the same rng)
+    state_bound, weight_bound : DivergenceError (status DIVERGED) beyond these (> 0)
     """
 
-    K: float = 0.3
-    alpha: float = 0.05
-    Gamma: float = 0.01
-    noise_variance: float = 0.0
-    state_bound: float = 1e4
-    weight_bound: float = 1e6
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= float(self.K) < 1.0:
-            raise InvalidParameterError(f"K must lie in [0, 1) (a contraction), got {self.K!r}")
-        check_positive("alpha", self.alpha, allow_zero=True)
-        check_positive("noise_variance", self.noise_variance, allow_zero=True)
-        if not 0.0 <= float(self.Gamma) < 1.0:
-            raise InvalidParameterError(f"Gamma must lie in [0, 1), got {self.Gamma!r}")
+    K: float = option(0.3, ge=0.0, lt=1.0)
+    alpha: float = option(0.05, ge=0.0)
+    Gamma: float = option(0.01, ge=0.0, lt=1.0)
+    noise_variance: float = option(0.0, ge=0.0)
+    state_bound: float = option(1e4, gt=0.0)
+    weight_bound: float = option(1e6, gt=0.0)
 
 
-@dataclass(frozen=True)
-class NNFormationResult:
-    """states (T+1, 3), desired (T+1, 2), errors e = p - p_d (T+1, 2), inputs (T, 2),
-    W_hist (T+1, L, 2)."""
+@dataclass(frozen=True, eq=False)
+class NNFormationResult(Solution):
+    """A run of :class:`NNFormationController` (a :class:`~adpkit.Solution`).
+
+    Attributes
+    ----------
+    states : (T+1, 3) look-ahead states (p, th)
+    desired : (T+1, 2) the tracked p_d
+    errors : (T+1, 2) e = p - p_d
+    inputs : (T, 2)
+    W_hist : (T+1, L, 2) the weights W_c(k)
+    robot, basis, K : the plant, sigma(V^T z) and the error gain, so that :meth:`policy` is the
+        final control law
+
+    ``n_iter`` is the number of steps run; with ``throw=False`` a divergence ends the run with
+    status DIVERGED and the arrays hold the steps before it.
+    """
 
     states: FloatArray
     desired: FloatArray
     errors: FloatArray
     inputs: FloatArray
     W_hist: FloatArray
+    robot: LookAheadUnicycle
+    basis: Basis
+    K: float
+
+    def policy(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """The final learned law along the stored reference, frozen:
+        u = B^{-1}(x) (K e - W_c^T sigma([e, p_d(k)])), e = p - p_d(k), W_c the last weights.
+
+        ``t`` is the step index k in [0, T] of the reference ``desired`` (the law tracks that
+        reference, so it has no meaning without k; ``adpkit.simulate`` passes k); x is (..., 3),
+        u (..., 2). The law no longer adapts, so away from the states the run visited it need
+        not track as the learning loop did.
+        """
+        if t is None:
+            raise InvalidParameterError(
+                "NNFormationResult.policy needs the step index t = k of the stored reference "
+                f"(0 <= k <= {len(self.desired) - 1})")
+        k = float(t)
+        if not k.is_integer() or not 0 <= k < len(self.desired):
+            raise InvalidParameterError(
+                f"t must be a step index in [0, {len(self.desired) - 1}], got {t!r}")
+        x = as_float_array("x", x)
+        check_last_axis("x", x, 3)
+        pd = self.desired[int(k)]
+        e = self.robot.output(x) - pd
+        sig = self.basis(np.concatenate([e, np.broadcast_to(pd, e.shape)], axis=-1))
+        rhs = self.K * e - sig @ self.W_hist[-1]
+        return np.linalg.solve(self.robot.output_g(x), rhs[..., None])[..., 0]
 
 
 class NNFormationController:
@@ -123,29 +160,36 @@ class NNFormationController:
     ----------
     robot : the :class:`LookAheadUnicycle`
     basis : sigma(V^T z) on z in R^4 (fixed input weights)
-    options : :class:`NNFormationOptions`
+    options : :class:`NNFormationOptions`, or its fields as keywords (``**kwargs``)
     """
 
     def __init__(self, robot: LookAheadUnicycle, basis: Basis,
-                 options: NNFormationOptions | None = None) -> None:
+                 options: NNFormationOptions | None = None, **kwargs: Any) -> None:
         if basis.n_inputs != 4:
             raise ShapeError(f"basis must take z = [e, p_d] (4 inputs), got {basis.n_inputs}")
         self.robot, self.sigma = robot, basis
-        self.options = NNFormationOptions() if options is None else options
+        self.options = resolve_options(NNFormationOptions, options, kwargs)
 
-    def run(self, x0: ArrayLike, desired: ArrayLike, rng: np.random.Generator
-            ) -> NNFormationResult:
-        """Track ``desired`` (T+1, 2) from x0 = (p, th) (3,); noise (T, 3) drawn from ``rng``."""
+    def run(self, x0: ArrayLike, desired: ArrayLike, rng: np.random.Generator | int, *,
+            throw: bool = True) -> NNFormationResult:
+        """Track ``desired`` (T+1, 2) from x0 = (p, th) (3,); noise (T, 3) drawn from ``rng``
+        (a Generator or an int seed).
+
+        With ``throw=True`` a state beyond ``state_bound`` or a weight beyond ``weight_bound``
+        raises :class:`DivergenceError`; with ``throw=False`` the result has status DIVERGED.
+        """
         o, robot = self.options, self.robot
         x = as_float_array("x0", x0, ndim=1)
         check_last_axis("x0", x, 3)
         pd = as_float_array("desired", desired, ndim=2)
         check_last_axis("desired", pd, 2)
+        rng = as_generator(rng)
         T = pd.shape[0] - 1
         w = rng.normal(0.0, np.sqrt(o.noise_variance), size=(T, 3))
         W = np.zeros((self.sigma.n_features, 2))
         xs, us, Wh = np.empty((T + 1, 3)), np.empty((T, 2)), np.empty((T + 1,) + W.shape)
         xs[0], Wh[0] = x, W
+        status, message, done = Status.SUCCESS, f"tracked {T} steps", T
         for k in range(T):
             e = robot.output(x) - pd[k]
             sig = self.sigma(np.r_[e, pd[k]])
@@ -154,10 +198,21 @@ class NNFormationController:
             e_next = robot.output(x) - pd[k + 1]
             big = float(np.max(np.abs(x)))
             if not np.isfinite(big) or big > o.state_bound:
-                raise DivergenceError(f"NN formation controller diverged at step {k + 1}: "
-                                      f"max |x| = {big:.3g} exceeds {o.state_bound:g}")
+                status, done = Status.DIVERGED, k
+                message = (f"NN formation controller diverged at step {k + 1}: max |x| = "
+                           f"{big:.3g} exceeds {o.state_bound:g}")
+                break
             W = W + o.alpha * np.outer(sig, e_next) - o.Gamma * np.linalg.norm(e_next) * W
             if not np.all(np.isfinite(W)) or np.max(np.abs(W)) > o.weight_bound:
-                raise DivergenceError(f"NN formation weights diverged at step {k + 1}")
+                status, done = Status.DIVERGED, k
+                message = (f"NN formation weights diverged at step {k + 1}: max |W| "
+                           f"exceeds {o.weight_bound:g} or is not finite")
+                break
             xs[k + 1], us[k], Wh[k + 1] = x, u, W
-        return NNFormationResult(xs, pd, robot.output(xs) - pd, us, Wh)
+        xs, Wh = xs[:done + 1], Wh[:done + 1]
+        result = NNFormationResult(
+            xs, pd[:done + 1], robot.output(xs) - pd[:done + 1], us[:done], Wh, robot,
+            self.sigma, o.K, status=status, message=message, n_iter=done,
+            stats={"max_weight_norm": float(np.max(np.linalg.norm(Wh.reshape(done + 1, -1),
+                                                                   axis=1)))})
+        return finish(result, throw)

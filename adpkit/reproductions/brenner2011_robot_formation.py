@@ -40,7 +40,12 @@ class Config:
     """L = 0.8 m, Psi = +-2 pi/3 (sign assignment reconstructed), k = 1.3 / 1.4 (sign and g^-1
     reconstructed) and the S0-07 tracker gains are the spec's; the sampling time, look-ahead
     distance, reference circle, initial offsets, noise, Q/R, and every NN-controller parameter
-    (K, alpha, Gamma, units, input scale) are UNKNOWN (defaults not in the source)."""
+    (K, alpha, Gamma, units, input scale) are UNKNOWN (defaults not in the source).
+
+    tracker: the S0-07 tracker's options (its K0 is replaced by -k / T, see
+    ``formation_tracker``), the library defaults but the probing noise 1e-6 m^2 (``--set
+    tracker.rcond=...``); nn: the NN controller's, with the same probing noise (``--set
+    nn.alpha=...``)."""
 
     n_steps: int = 2000
     T: float = 0.1
@@ -49,12 +54,7 @@ class Config:
     bearing: float = 2 * np.pi / 3
     k_leader: float = 1.3
     k_follower: float = 1.4
-    alpha_ec: float = 0.1
-    alpha_ea: float = 0.1
-    alpha_d: float = 0.05
-    j: int = 11
-    rcond: float = 0.1
-    noise_variance: float = 1e-6
+    tracker: OnlineTrackerOptions = OnlineTrackerOptions(noise_variance=1e-6)
     Q: float = 1.0
     R: float = 1.0
     circle_center: tuple[float, float] = (0.5, 0.9)
@@ -62,9 +62,7 @@ class Config:
     speed: float = 0.05
     leader_offset: tuple[float, float, float] = (0.03, -0.03, 0.0)
     follower_offset: tuple[float, float, float] = (-0.15, 0.1, 0.2)
-    nn_K: float = 0.3
-    nn_alpha: float = 0.05
-    nn_Gamma: float = 0.01
+    nn: NNFormationOptions = NNFormationOptions(noise_variance=1e-6)
     nn_hidden: int = 10
     nn_input_scale: float = 1.0
 
@@ -78,11 +76,7 @@ def _cost(robot: LookAheadUnicycle, states: np.ndarray, p_d: np.ndarray, Q: floa
 
 def run(config: Config, rng: np.random.Generator) -> Result:
     robot = LookAheadUnicycle(T=config.T, d=config.d, inputs="world")
-    topts = OnlineTrackerOptions(alpha_ec=config.alpha_ec, alpha_ea=config.alpha_ea,
-                                 alpha_d=config.alpha_d, j=config.j, rcond=config.rcond,
-                                 noise_variance=config.noise_variance)
-    nopts = NNFormationOptions(K=config.nn_K, alpha=config.nn_alpha, Gamma=config.nn_Gamma,
-                               noise_variance=config.noise_variance)
+    topts, nopts = config.tracker, config.nn
     seeds = rng.integers(2**32, size=6)
     ref = reference_circle(config.n_steps, config.T, config.circle_center, config.circle_radius,
                            config.speed)

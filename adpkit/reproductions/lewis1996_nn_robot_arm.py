@@ -26,20 +26,13 @@ from adpkit.reproductions.base import Check, Experiment, Result, register
 
 @dataclass(frozen=True)
 class Config:
-    """K_v, Lambda and the arm are the spec's; F, G, kappa and n_hidden are UNVERIFIED
-    suggestions; K_z, Z_B, V_scale, x0, t_final and the friction (none) are not in the source."""
+    """controller: the NN controller's gains (``--set controller.Kv=...``): K_v, Lambda and the
+    arm are the spec's; F, G, kappa and n_hidden are UNVERIFIED suggestions; K_z, Z_B, V_scale,
+    x0, t_final and the friction (none) are not in the source."""
 
     t_final: float = 20.0
     n_samples: int = 2001
-    n_hidden: int = 10
-    Kv: float = 20.0
-    Lambda: float = 5.0
-    F: float = 10.0
-    G: float = 10.0
-    kappa: float = 0.1
-    Kz: float = 0.01
-    ZB: float = 10.0
-    V_scale: float = 1.0
+    controller: NNRobotControllerOptions = NNRobotControllerOptions()
     F_v: float = 0.0
     F_c: float = 0.0
     x0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
@@ -47,12 +40,9 @@ class Config:
 
 def run(config: Config, rng: np.random.Generator) -> Result:
     arm = TwoLinkArm(F_v=config.F_v, F_c=config.F_c)
-    opts = NNRobotControllerOptions(n_hidden=config.n_hidden, Kv=config.Kv,
-                                    Lambda=config.Lambda, F=config.F, G=config.G,
-                                    kappa=config.kappa, Kz=config.Kz, ZB=config.ZB,
-                                    V_scale=config.V_scale)
+    opts = config.controller
     seed = int(rng.integers(2**32))
-    runs = {mode: NNRobotController(arm, opts, mode=mode).simulate(
+    runs = {mode: NNRobotController(arm, opts, mode=mode).run(
         config.x0, config.t_final, np.random.default_rng(seed), n_samples=config.n_samples)
         for mode in ("nn", "pd")}
     nn, pd = runs["nn"], runs["pd"]
@@ -62,11 +52,11 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     q, qdot = nn.states[:, :n], nn.states[:, n:]
     _, qd_d, qdd_d = sinusoidal_reference(nn.t)
     edot = qd_d - qdot
-    f_true = (np.einsum("...ij,...j->...i", arm.inertia(q), qdd_d + config.Lambda * edot)
-              + np.einsum("...ij,...j->...i", arm.coriolis(q, qdot), qd_d + config.Lambda * nn.e)
+    f_true = (np.einsum("...ij,...j->...i", arm.inertia(q), qdd_d + opts.Lambda * edot)
+              + np.einsum("...ij,...j->...i", arm.coriolis(q, qdot), qd_d + opts.Lambda * nn.e)
               + arm.gravity_vector(q) + arm.friction(qdot))
     Zf = np.sqrt(nn.W_norm**2 + nn.V_norm**2)  # ||Z||_F, Z = diag(W, V)
-    f_hat = nn.tau - (config.Kv + config.Kz * (Zf + config.ZB))[:, None] * nn.r  # tau - K_v r + v
+    f_hat = nn.tau - (opts.Kv + opts.Kz * (Zf + opts.ZB))[:, None] * nn.r  # tau - K_v r + v
     late = nn.t >= half
     f_err = float(np.sqrt(np.mean(np.sum((f_hat[late] - f_true[late]) ** 2, -1))
                           / np.mean(np.sum(f_true[late] ** 2, -1))))

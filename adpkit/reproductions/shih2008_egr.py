@@ -41,7 +41,6 @@ from adpkit.applications.engine_controller import (
     EngineControllerOptions,
     run_closed_loop,
 )
-from adpkit.errors import AdpkitError
 from adpkit.reproductions.base import Check, Experiment, Result, register
 
 
@@ -52,7 +51,8 @@ class Config:
     past the dilution limit there). enrichment 3.9 % after S0-08's 'phi + 3.9 %' (its use with
     EGR is an assumption). noise 1 % (UNKNOWN). switch_on 5242 as on the slides (quick: 500);
     the hardware's k has no meaning for the simulation beyond 'after a long uncontrolled run'.
-    Controller gains: the library defaults (chosen in trials, not in the source)."""
+    controller: the NN controller's gains, the library defaults (chosen in trials, not in the
+    source); ``--set controller.alpha_1=...`` reaches them."""
 
     egr_fraction: float = 0.18
     phi0: float = 1.0
@@ -62,9 +62,7 @@ class Config:
     n_steps: int = 8000
     switch_on: int = 5242
     discard: int = 100
-    alpha_1: float = 0.05
-    alpha_2: float = 0.05
-    alpha_3: float = 0.05
+    controller: EngineControllerOptions = EngineControllerOptions()
 
 
 def _plant(config: Config, phi0: float) -> DawEngine:
@@ -79,11 +77,10 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     xs, xr = eng.fixed_point(), rich.fixed_point()
     T, on = config.n_steps, config.switch_on
     d = eng.sample_noise(np.random.default_rng(noise_seed), (T,))
-    opts = EngineControllerOptions(alpha_1=config.alpha_1, alpha_2=config.alpha_2,
-                                   alpha_3=config.alpha_3)
 
     def closed(target: np.ndarray) -> ClosedLoopRun:
-        ctrl = EngineController(eng, target[0], target[1], np.random.default_rng(net_seed), opts)
+        ctrl = EngineController(eng, target[0], target[1], np.random.default_rng(net_seed),
+                                config.controller)
         return run_closed_loop(eng, ctrl, xs, d, switch_on=on)
 
     both = closed(xr)
@@ -106,8 +103,6 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     # observer errors e = x - x^, e_y = y - y^ (controlled run "both"), normalized
     e_x = both.states[:-1] - both.estimates[:-1]
     y_hat = both.output_estimates
-    if y_hat is None:
-        raise AdpkitError("internal error: run_closed_loop recorded no output estimates")
     e_y = both.heat_release - y_hat
     y_mean_u = float(np.mean(unc.heat_release[a:]))
     y_star = float(eng.heat_release(xs))

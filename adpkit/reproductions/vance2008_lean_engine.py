@@ -17,6 +17,7 @@ import numpy as np
 
 from adpkit.applications.engine import DawEngine, coefficient_of_variation
 from adpkit.applications.engine_controller import (
+    ClosedLoopRun,
     EngineController,
     EngineControllerOptions,
     run_closed_loop,
@@ -32,7 +33,9 @@ class Config:
     """phi0 = 0.70 (not the slides' 0.77: with the UNVERIFIED literature parameters the
     dispersion onset lies near phi0 = 0.72 and phi0 = 0.77 disperses no more than the noise;
     0.77 is in the sweep). enrichment: the controller's target is the operating point at
-    phi0 (1 + enrichment), 3.9 % as the slide's 'phi = 0.77 + 3.9 %'. Noise 1 % (UNKNOWN)."""
+    phi0 (1 + enrichment), 3.9 % as the slide's 'phi = 0.77 + 3.9 %'. Noise 1 % (UNKNOWN).
+    controller: the gains of the NN controller (``--set controller.alpha_1=...``); alpha_1 =
+    0.01 here (chosen in trials, not in the source), the rest the library defaults."""
 
     phi0: float = 0.70
     enrichment: float = 0.039
@@ -42,9 +45,7 @@ class Config:
     discard: int = 200
     sweep_phi0: tuple[float, ...] = (0.66, 0.68, 0.69, 0.70, 0.71, 0.72, 0.74, 0.77, 0.85, 1.0)
     sweep_steps: int = 2000
-    alpha_1: float = 0.01
-    alpha_2: float = 0.05
-    alpha_3: float = 0.05
+    controller: EngineControllerOptions = EngineControllerOptions(alpha_1=0.01)
 
 
 def run(config: Config, rng: np.random.Generator) -> Result:
@@ -53,12 +54,11 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     xs = eng.fixed_point()
     T, on = config.n_steps, config.switch_on
     d = eng.sample_noise(np.random.default_rng(noise_seed), (T,))
-    opts = EngineControllerOptions(alpha_1=config.alpha_1, alpha_2=config.alpha_2,
-                                   alpha_3=config.alpha_3)
 
-    def closed(enrichment: float):
+    def closed(enrichment: float) -> ClosedLoopRun:
         xt = DawEngine(phi0=config.phi0 * (1 + enrichment)).fixed_point()
-        ctrl = EngineController(eng, xt[0], xt[1], np.random.default_rng(net_seed), opts)
+        ctrl = EngineController(eng, xt[0], xt[1], np.random.default_rng(net_seed),
+                                config.controller)
         return run_closed_loop(eng, ctrl, xs, d, switch_on=on)
 
     res = closed(config.enrichment)

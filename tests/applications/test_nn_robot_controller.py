@@ -25,8 +25,8 @@ def test_reference_derivatives():
 
 
 def test_nn_tracks_better_than_pd_with_bounded_weights():
-    nn = NNRobotController(ARM).simulate(np.zeros(4), 10.0, np.random.default_rng(1))
-    pd = NNRobotController(ARM, mode="pd").simulate(np.zeros(4), 10.0, np.random.default_rng(1))
+    nn = NNRobotController(ARM).run(np.zeros(4), 10.0, np.random.default_rng(1))
+    pd = NNRobotController(ARM, mode="pd").run(np.zeros(4), 10.0, np.random.default_rng(1))
     assert nn.rms_error(5.0) < 0.3 * pd.rms_error(5.0)
     assert nn.W_norm.max() < 100 and nn.V_norm.max() < 100
     assert nn.e.shape == (1001, 2) and nn.W.shape == (10, 2) and nn.V.shape == (11, 10)
@@ -36,8 +36,8 @@ def test_nn_tracks_better_than_pd_with_bounded_weights():
 
 def test_no_learning_limit_equals_pd():
     opts = NNRobotControllerOptions(F=0.0, G=0.0, Kz=0.0)
-    a = NNRobotController(ARM, opts).simulate([0.1, 0.2, 0, 0], 3.0, np.random.default_rng(2))
-    b = NNRobotController(ARM, mode="pd").simulate([0.1, 0.2, 0, 0], 3.0,
+    a = NNRobotController(ARM, opts).run([0.1, 0.2, 0, 0], 3.0, np.random.default_rng(2))
+    b = NNRobotController(ARM, mode="pd").run([0.1, 0.2, 0, 0], 3.0,
                                                    np.random.default_rng(2))
     np.testing.assert_allclose(a.states, b.states, atol=1e-6)
     np.testing.assert_allclose(a.W_norm, 0.0, atol=0)
@@ -59,10 +59,10 @@ def test_tuning_law_output_weights_descend_the_filtered_error():
 
 def test_divergence_and_bad_input():
     with pytest.raises(DivergenceError):
-        NNRobotController(ARM, NNRobotControllerOptions(state_bound=1.5)).simulate(
+        NNRobotController(ARM, NNRobotControllerOptions(state_bound=1.5)).run(
             np.zeros(4), 5.0, np.random.default_rng(0))
     with pytest.raises(ShapeError, match="x0"):
-        NNRobotController(ARM).simulate(np.zeros(3), 1.0, np.random.default_rng(0))
+        NNRobotController(ARM).run(np.zeros(3), 1.0, np.random.default_rng(0))
     with pytest.raises(UnknownOptionError):
         NNRobotController(ARM, mode="pid")
     with pytest.raises(InvalidParameterError):
