@@ -219,22 +219,28 @@ class NNRobotController:
         V0 = as_generator(rng).uniform(-o.V_scale, o.V_scale, size=(ni, L))
         W0 = np.zeros((L, n))
         nx, nW = 2 * n, L * n
-        sol = solve_ivp(_AugmentedRHS(self, desired), (0.0, t_final),
-                        np.concatenate([x0, W0.ravel(), V0.ravel()]),
-                        t_eval=np.linspace(0.0, t_final, int(n_samples)), rtol=rtol, atol=atol,
-                        events=_BlowUp(o.state_bound))
-        Y = sol.y.T
-        keep = np.all(np.isfinite(Y), axis=1)
-        keep = keep if keep.all() else np.arange(len(keep)) < np.argmin(keep)
-        Y, ts = Y[keep], sol.t[keep]
-        if sol.status == 0 and keep.all():
-            status, message = Status.SUCCESS, f"integrated to t = {t_final:g}"
+        sv0 = np.concatenate([x0, W0.ravel(), V0.ravel()])
+        if np.max(np.abs(sv0)) >= o.state_bound:  # the event below needs a sign change
+            ts, Y, nfev, status = np.zeros(1), sv0[None, :], 0, Status.DIVERGED
+            message = (f"NN robot closed loop: the initial state and weights exceed the state "
+                       f"bound {o.state_bound:g} (max |.| = {np.max(np.abs(sv0)):.3g})")
         else:
-            status = Status.DIVERGED
-            t_end = float(sol.t_events[0][0]) if sol.t_events and len(sol.t_events[0]) else \
-                float(sol.t[-1]) if len(sol.t) else 0.0
-            message = (f"NN robot closed loop failed at t = {t_end:.4g}: {sol.message} "
-                       f"(state bound {o.state_bound:g})")
+            sol = solve_ivp(_AugmentedRHS(self, desired), (0.0, t_final), sv0,
+                            t_eval=np.linspace(0.0, t_final, int(n_samples)), rtol=rtol,
+                            atol=atol, events=_BlowUp(o.state_bound))
+            nfev = int(sol.nfev)
+            Y = sol.y.T
+            keep = np.all(np.isfinite(Y), axis=1)
+            keep = keep if keep.all() else np.arange(len(keep)) < np.argmin(keep)
+            Y, ts = Y[keep], sol.t[keep]
+            if sol.status == 0 and keep.all():
+                status, message = Status.SUCCESS, f"integrated to t = {t_final:g}"
+            else:
+                status = Status.DIVERGED
+                t_end = float(sol.t_events[0][0]) if len(sol.t_events[0]) else \
+                    float(sol.t[-1]) if len(sol.t) else 0.0
+                message = (f"NN robot closed loop failed at t = {t_end:.4g}: {sol.message} "
+                           f"(state bound {o.state_bound:g})")
         xs = Y[:, :nx]
         Ws = Y[:, nx:nx + nW].reshape(-1, L, n)
         Vs = Y[:, nx + nW:].reshape(-1, ni, L)
@@ -250,8 +256,8 @@ class NNRobotController:
         V_norm = np.linalg.norm(Vs.reshape(len(ts), -1), axis=1)
         result = NNRobotResult(
             ts, xs, qd, e, r, tau, W_norm, V_norm, W_fin, V_fin, desired, o, self.mode,
-            status=status, message=message, n_iter=int(sol.nfev),
-            stats={"n_rhs_evaluations": int(sol.nfev),
+            status=status, message=message, n_iter=nfev,
+            stats={"n_rhs_evaluations": nfev,
                    "max_W_norm": float(W_norm.max()) if len(ts) else 0.0,
                    "max_V_norm": float(V_norm.max()) if len(ts) else 0.0})
         return finish(result, throw)

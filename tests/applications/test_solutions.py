@@ -285,6 +285,12 @@ def test_robot_divergence_throw_false_returns_diverged():
     assert np.max(np.abs(res.states)) <= 0.3
     with pytest.raises(DivergenceError, match="failed at t"):
         _robot_run(state_bound=0.3, V_scale=0.1)
+    # a start already beyond the bound (no sign change for the event) is caught up front
+    c = NNRobotController(ARM, n_hidden=4, state_bound=0.3, V_scale=0.1)
+    res = c.run(np.array([0.5, 0.0]), 2.0, 7, desired=slow_sine, n_samples=21, throw=False)
+    assert res.status is Status.DIVERGED and "initial state" in res.message
+    assert res.t.shape == (1,) and res.n_iter == 0
+    np.testing.assert_array_equal(res.states, [[0.5, 0.0]])
 
 
 def test_robot_rng_and_options_forms():
