@@ -44,7 +44,7 @@ class Config:
 
     tracker: the S0-07 tracker's options (its K0 is replaced by -k / T, see
     ``formation_tracker``), the library defaults but the probing noise 1e-6 m^2 (``--set
-    tracker.rcond=...``); nn: the NN controller's, with the same probing noise (``--set
+    tracker.alpha_d=...``); nn: the NN controller's, with the same probing noise (``--set
     nn.alpha=...``)."""
 
     n_steps: int = 2000
