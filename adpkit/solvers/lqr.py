@@ -25,8 +25,27 @@ Q-learning (Bradtke, Ydstie & Barto 1994; Lewis & Vrabie 2009): Q_K(x, u) = z^T 
 with probing noise in u_k; it reads neither A nor B. Its regressor must have full rank
 (n+m)(n+m+1)/2 (persistent excitation), else :class:`InsufficientExcitationError`.
 
+Every least-squares step uses :func:`adpkit._linalg.full_rank_lstsq` (the library's one
+full-rank rule: column equilibration, rank = #{s_i > rtol s_1}, rtol = max(N, L) eps unless
+``LQROptions.rank_rtol`` states another); its condition numbers go into ``stats``.
+
 Every solver converges to the DARE solution A^T P A - P + Q - A^T P B (R + B^T P B)^{-1} B^T P A = 0
-(:func:`adpkit.oracles.dare`). Iteration stops when |P_{j+1} - P_j|_F <= tol |P_{j+1}|_F.
+(:func:`adpkit.oracles.dare`) when (A, Q^{1/2}) is detectable. Iteration stops when
+|P_{j+1} - P_j|_F <= tol |P_{j+1}|_F. A converged run is then checked for closed-loop stability
+before it may report SUCCESS: VI from P_0 = 0 on an undetectable problem converges to a PSD
+solution of the Riccati equation whose gain is *not* stabilizing (e.g. A = diag(2, 0.5),
+B = [1; 1], Q = diag(0, 1): the unstable mode costs nothing, so the gain ignores it). The check
+is the spectral radius of A - B K_final, which ``method="model"`` reads from A and the data
+solvers estimate from their last batch of transitions: A by least squares on
+x_{k+1} - B u_k = A x_k (B known), or [A B] on x_{k+1} = A x_k + B u_k (Q-learning, which
+knows neither; its probing makes [x; u] exciting). A radius >= 1 gives status NOT_STABILIZING.
+
+Results and ``throw`` (:mod:`adpkit.solution`): failures inside the iteration (DivergenceError,
+InsufficientExcitationError, NotStabilizingError, a non-stabilizing K0 of PI included) raise with
+``throw=True``; with ``throw=False`` they return an :class:`LQRResult` with the matching status,
+the last iterate (K0 and P = 0 when none) and the message. The iteration limit gives MAX_ITER
+(a ConvergenceWarning with ``throw=True``). Bad input (types, shapes, NaN, options, a missing
+``rng``) always raises.
 
 Histories: ``K_history[j]`` is the gain used in the j-th value step, ``P_history[j]`` the value it
 produced (PI: the cost of K_j; VI: P_{j+1}); ``K_history`` has one entry more (the final K).
@@ -34,29 +53,28 @@ produced (PI: the cost of K_j; VI: P_{j+1}); ``K_history`` has one entry more (t
 
 from __future__ import annotations
 
-import dataclasses
-import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg as sla
 
+from adpkit._linalg import as_generator, full_rank_lstsq
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, as_matrix, check_option, check_positive
+from adpkit._validation import as_float_array, as_matrix, check_option
 from adpkit.bases import QuadraticBasis
 from adpkit.costs import QuadraticCost
 from adpkit.errors import (
-    ConvergenceWarning,
     DivergenceError,
     InsufficientExcitationError,
     InvalidParameterError,
     NotStabilizingError,
     ShapeError,
-    UnknownOptionError,
 )
+from adpkit.options import Options, option, resolve_options
 from adpkit.oracles.riccati import spectral_radius
+from adpkit.solution import Solution, Status, finish, status_of
 from adpkit.systems.base import DiscreteTimeSystem
 from adpkit.systems.linear import as_linear_dt
 
@@ -66,6 +84,7 @@ __all__ = [
     "LQRResult",
     "Transitions",
     "actor_critic",
+    "closed_loop_estimate",
     "collect_transitions",
     "evaluate_policy_lstsq",
     "improve_policy_lstsq",
@@ -81,6 +100,10 @@ __all__ = [
 Method = Literal["model", "data"]
 Policy = Callable[[FloatArray], FloatArray]
 
+#: the failures of an iteration that ``throw=False`` turns into a status
+_FAILURES = (DivergenceError, InsufficientExcitationError, NotStabilizingError)
+_EXCITE_HINT = "the data are not persistently exciting (add state resets or probing noise)"
+
 
 # ---------------------------------------------------------------------------------------------
 # options, data, results
@@ -88,7 +111,7 @@ Policy = Callable[[FloatArray], FloatArray]
 
 
 @dataclass(frozen=True)
-class Exploration:
+class Exploration(Options):
     """How :func:`collect_transitions` excites a system.
 
     Parameters
@@ -100,46 +123,42 @@ class Exploration:
         restarted from a fresh random state every R steps (S0-06 uses R = 10 for the online
         learners; the reset is an addition of the reconstruction, not in the source).
     state_scale : float
-        Scale s of the random (re)set states: uniform in [-s, s]^n or normal with std s.
+        Scale s > 0 of the random (re)set states: uniform in [-s, s]^n or normal with std s.
     state_distribution : {"uniform", "normal"}
     probe_std : float
-        Standard deviation of the Gaussian probing noise added to u_k = policy(x_k). Zero for
-        PI/VI/actor-critic (their evaluation equations (17), (19) are on-policy and would be
+        Standard deviation (>= 0) of the Gaussian probing noise added to u_k = policy(x_k). Zero
+        for PI/VI/actor-critic (their evaluation equations (17), (19) are on-policy and would be
         biased by probing); Q-learning needs it (default 1.0 there) to excite the u-directions.
     """
 
-    reset_every: int = 1
-    state_scale: float = 1.0
+    reset_every: int = option(1, ge=1)
+    state_scale: float = option(1.0, gt=0)
     state_distribution: Literal["uniform", "normal"] = "uniform"
-    probe_std: float = 0.0
-
-    def __post_init__(self) -> None:
-        if int(self.reset_every) < 1:
-            raise InvalidParameterError(f"reset_every must be >= 1, got {self.reset_every}")
-        check_positive("state_scale", self.state_scale)
-        check_positive("probe_std", self.probe_std, allow_zero=True)
-        check_option("state_distribution", self.state_distribution, ("uniform", "normal"))
+    probe_std: float = option(0.0, ge=0)
 
 
 @dataclass(frozen=True)
-class LQROptions:
-    """Options of every solver of this module.
+class LQROptions(Options):
+    """Options of every solver of this module (pass ``options=`` or the fields as keywords).
 
     Parameters
     ----------
     max_iter : int
-        Maximum number of policy/value iterations (actor-critic: policy periods).
+        Maximum number (>= 1) of policy/value iterations (actor-critic: policy periods).
     tol : float
-        Stop when |P_{j+1} - P_j|_F <= tol |P_{j+1}|_F.
+        Stop when |P_{j+1} - P_j|_F <= tol |P_{j+1}|_F (tol > 0).
     samples_per_iter : int or None
         Samples collected per iteration for the data-driven solvers. None: twice the number of
         unknowns of the least-squares problem, 2 n(n+1)/2 (Q-learning 2 (n+m)(n+m+1)/2). The spec
         (S0-02) quotes 20 per iteration for example 1; it is not in the source's numbers.
     exploration : Exploration or None
         None: the solver's default (see :class:`Exploration`).
-    rank_rtol : float
-        A singular value of a least-squares regressor below ``rank_rtol`` times the largest counts
-        as zero (persistent-excitation check).
+    rank_rtol : float or None
+        Relative singular-value cut-off of every least-squares regressor (persistent-excitation
+        check, :func:`adpkit._linalg.full_rank_lstsq`). None (default): the library rule
+        max(N, L) eps, what double precision can tell from zero. A larger value (e.g. 1e-8, the
+        value this module used before the shared rule) refuses badly conditioned data with
+        InsufficientExcitationError instead of fitting them.
     divergence_bound : float
         A collected state with max |x_i| beyond this stops the run with DivergenceError.
     value_bound : float
@@ -153,36 +172,15 @@ class LQROptions:
         chunks; then InsufficientExcitationError.
     """
 
-    max_iter: int = 500
-    tol: float = 1e-11
-    samples_per_iter: int | None = None
+    max_iter: int = option(500, ge=1)
+    tol: float = option(1e-11, gt=0)
+    samples_per_iter: int | None = option(None, ge=1)
     exploration: Exploration | None = None
-    rank_rtol: float = 1e-8
-    divergence_bound: float = 1e6
-    value_bound: float = 1e12
-    rls_init: float = 1e12
-    max_period_chunks: int = 10
-
-    def __post_init__(self) -> None:
-        if int(self.max_iter) < 1:
-            raise InvalidParameterError(f"max_iter must be >= 1, got {self.max_iter}")
-        check_positive("tol", self.tol)
-        if self.samples_per_iter is not None and int(self.samples_per_iter) < 1:
-            raise InvalidParameterError(
-                f"samples_per_iter must be >= 1 or None, got {self.samples_per_iter}"
-            )
-        if self.exploration is not None and not isinstance(self.exploration, Exploration):
-            raise InvalidParameterError(
-                f"exploration must be an Exploration or None, got {type(self.exploration).__name__}"
-            )
-        check_positive("rank_rtol", self.rank_rtol)
-        check_positive("divergence_bound", self.divergence_bound)
-        check_positive("value_bound", self.value_bound)
-        check_positive("rls_init", self.rls_init)
-        if int(self.max_period_chunks) < 1:
-            raise InvalidParameterError(
-                f"max_period_chunks must be >= 1, got {self.max_period_chunks}"
-            )
+    rank_rtol: float | None = option(None, gt=0, lt=1)
+    divergence_bound: float = option(1e6, gt=0)
+    value_bound: float = option(1e12, gt=0)
+    rls_init: float = option(1e12, gt=0)
+    max_period_chunks: int = option(10, ge=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -215,56 +213,63 @@ class Transitions:
 
 
 @dataclass(frozen=True, eq=False)
-class LQRResult:
-    """Outcome of a DT LQR solver (u = -K x, V(x) = x^T P x).
+class LQRResult(Solution):
+    """Outcome of a DT LQR solver (u = -K x, V(x) = x^T P x); a :class:`adpkit.Solution`.
 
     Attributes
     ----------
-    P : (n, n) final value matrix
-    K : (m, n) final gain
-    converged : whether |P_{j+1} - P_j|_F <= tol |P_{j+1}|_F was met
-    n_iter : number of value steps (evaluations / updates) performed
+    P : (n, n) final value matrix (zeros when a failure came before the first value step)
+    K : (m, n) final gain (K0 when a failure came before the first improvement)
     n_samples : number of system steps measured (0 for model-based)
     P_history : (n_iter, n, n), the value produced by each step
     K_history : (n_iter + 1, m, n), K_0 and every improved gain
-    message : what happened
     algorithm : "policy_iteration", "value_iteration", "actor_critic" or "q_learning"
     method : "model" or "data"
     H : ((n+m), (n+m)) final Q-function matrix (Q-learning only)
     options : the options used
+
+    Besides the base fields (``status``, ``message``, ``n_iter``), ``stats`` holds
+    ``rel_change`` (the last |P_{j+1} - P_j|_F / |P_{j+1}|_F), ``spectral_radius`` and
+    ``spectral_radius_of`` (the closed loop of the final K, and what it was computed from),
+    and for the data solvers ``condition_value_step`` / ``condition_improvement`` (per
+    iteration) and ``condition_closed_loop``: condition numbers of the equilibrated
+    least-squares regressors.
     """
 
     P: FloatArray
     K: FloatArray
-    converged: bool
-    n_iter: int
     n_samples: int
     P_history: FloatArray
     K_history: FloatArray
-    message: str
     algorithm: str
     method: str
     H: FloatArray | None = None
     options: LQROptions = field(default_factory=LQROptions)
 
+    def _states(self, x: ArrayLike) -> FloatArray:
+        x = np.asarray(x, dtype=float)
+        n = self.K.shape[1]
+        if x.ndim == 0 or x.shape[-1] != n:
+            raise ShapeError(f"x must have shape (..., {n}), got {x.shape}")
+        return x
 
-def _options(options: LQROptions | Mapping[str, Any] | None) -> LQROptions:
-    if options is None:
-        return LQROptions()
-    if isinstance(options, LQROptions):
-        return options
-    if isinstance(options, Mapping):
-        valid = [f.name for f in dataclasses.fields(LQROptions)]
-        unknown = [k for k in options if k not in valid]
-        if unknown:
-            raise UnknownOptionError(
-                f"unknown option(s) {', '.join(map(repr, unknown))}; valid options are: "
-                f"{', '.join(valid)}"
-            )
-        return LQROptions(**options)
-    raise InvalidParameterError(
-        f"options must be an LQROptions, a mapping or None, got {type(options).__name__}"
-    )
+    def policy(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """u = -K x, batched: x (..., n) -> (..., m); ``t`` is ignored (time invariant)."""
+        return -(self._states(x) @ self.K.T)
+
+    def value(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """V(x) = x^T P x, batched: x (..., n) -> (...)."""
+        x = self._states(x)
+        return np.asarray(np.einsum("...i,ij,...j->...", x, self.P, x), dtype=float)
+
+    def _casadi_n_states(self) -> int:
+        return int(self.K.shape[1])
+
+    def _casadi_policy(self, x: Any, t: Any) -> Any:
+        from adpkit._casadi import require_casadi
+
+        ca = require_casadi()
+        return -(ca.DM(self.K) @ x)
 
 
 def minimal_samples(n: int, m: int = 0) -> int:
@@ -295,7 +300,7 @@ def collect_transitions(
     system: DiscreteTimeSystem,
     policy_or_K: Policy | ArrayLike,
     n_samples: int,
-    rng: np.random.Generator,
+    rng: np.random.Generator | int,
     exploration: Exploration | None = None,
     *,
     divergence_bound: float = 1e6,
@@ -311,7 +316,7 @@ def collect_transitions(
     system : a DiscreteTimeSystem (stepped only)
     policy_or_K : (m, n) gain K (u = -K x) or a batched callable x (B, n) -> u (B, m)
     n_samples : number N of transitions
-    rng : numpy Generator (all randomness)
+    rng : numpy Generator or int seed (all randomness)
     exploration : Exploration or None (default: i.i.d. uniform states in [-1, 1]^n, no probing)
     divergence_bound : a state beyond max |x_i| > bound (or NaN) raises DivergenceError
 
@@ -324,10 +329,7 @@ def collect_transitions(
         raise InvalidParameterError(
             f"system must be a DiscreteTimeSystem, got {type(system).__name__}"
         )
-    if not isinstance(rng, np.random.Generator):
-        raise InvalidParameterError(
-            f"rng must be a numpy.random.Generator, got {type(rng).__name__}"
-        )
+    gen = as_generator(rng)
     N = int(n_samples)
     if N < 1:
         raise InvalidParameterError(f"n_samples must be >= 1, got {n_samples}")
@@ -342,10 +344,10 @@ def collect_transitions(
     n_traj = -(-N // T)
     s = float(ex.state_scale)
     if ex.state_distribution == "uniform":
-        x = rng.uniform(-s, s, size=(n_traj, n))
+        x = gen.uniform(-s, s, size=(n_traj, n))
     else:
-        x = s * rng.standard_normal((n_traj, n))
-    E = float(ex.probe_std) * rng.standard_normal((T, n_traj, m))
+        x = s * gen.standard_normal((n_traj, n))
+    E = float(ex.probe_std) * gen.standard_normal((T, n_traj, m))
     X = np.empty((T, n_traj, n))
     U = np.empty((T, n_traj, m))
     Xn = np.empty((T, n_traj, n))
@@ -368,28 +370,6 @@ def collect_transitions(
     return Transitions(order(X), order(U), order(Xn))
 
 
-def _lstsq(Phi: FloatArray, y: FloatArray, what: str, rank_rtol: float) -> FloatArray:
-    """Least squares Phi w = y via one SVD, refusing a rank-deficient regressor."""
-    N, L = Phi.shape
-    if N < L:
-        raise InsufficientExcitationError(
-            f"{what}: {N} samples for {L} unknowns; need at least {L} exciting samples"
-        )
-    # equilibrate the columns first: features of very different scale (large gains, large
-    # states) must not pass for a rank deficiency; w = D^{-1} w'
-    D = np.linalg.norm(Phi, axis=0)
-    D = np.where(D > 0, D, 1.0)
-    U, s, Vt = np.linalg.svd(Phi / D, full_matrices=False)
-    rank = int(np.sum(s > rank_rtol * s[0])) if s.size and s[0] > 0 else 0
-    if rank < L:
-        raise InsufficientExcitationError(
-            f"{what}: the regressor has rank {rank} but there are {L} unknowns ({N} samples); "
-            "the data are not persistently exciting (add state resets or probing noise)"
-        )
-    w = Vt.T @ ((U.T @ y) / s[:, None] if y.ndim == 2 else (U.T @ y) / s)
-    return w / D[:, None] if w.ndim == 2 else w / D
-
-
 def _check_data(data: Transitions, cost: QuadraticCost) -> None:
     if not isinstance(data, Transitions):
         raise InvalidParameterError(f"data must be Transitions, got {type(data).__name__}")
@@ -400,26 +380,77 @@ def _check_data(data: Transitions, cost: QuadraticCost) -> None:
         )
 
 
+# Each step below has a private form returning (result, condition number of its regressor),
+# which the solvers use to fill ``stats``; the public form validates its input and returns the
+# result only.
+
+
+def _evaluate(
+    data: Transitions, cost: QuadraticCost, rank_rtol: float | None
+) -> tuple[FloatArray, float]:
+    basis = QuadraticBasis(cost.n_states)
+    Phi = basis(data.x) - basis(data.x_next)
+    fit = full_rank_lstsq(
+        Phi, cost.stage(data.x, data.u), what="policy evaluation (17)", rtol=rank_rtol,
+        hint=_EXCITE_HINT,
+    )
+    return basis.P_from_weights(fit.w), fit.condition
+
+
+def _value_update(
+    data: Transitions, cost: QuadraticCost, P_prev: FloatArray, rank_rtol: float | None
+) -> tuple[FloatArray, float]:
+    basis = QuadraticBasis(cost.n_states)
+    y = cost.stage(data.x, data.u) + np.einsum("ki,ij,kj->k", data.x_next, P_prev, data.x_next)
+    fit = full_rank_lstsq(
+        basis(data.x), y, what="value update (19)", rtol=rank_rtol, hint=_EXCITE_HINT
+    )
+    return basis.P_from_weights(fit.w), fit.condition
+
+
+def _improve(
+    data: Transitions, cost: QuadraticCost, B: FloatArray, P: FloatArray, rank_rtol: float | None
+) -> tuple[FloatArray, float]:
+    Ax = data.x_next - data.u @ B.T  # (N, n): A x_k from the samples
+    S = cost.R + B.T @ P @ B
+    target = np.asarray(np.linalg.solve(S, B.T @ P @ Ax.T), dtype=float).T  # (N, m): K_{j+1} x_k
+    fit = full_rank_lstsq(
+        data.x, target, what="policy improvement (18)", rtol=rank_rtol, hint=_EXCITE_HINT
+    )
+    return np.asarray(fit.w.T, dtype=float), fit.condition
+
+
+def _q_evaluate(
+    data: Transitions, cost: QuadraticCost, K: FloatArray, rank_rtol: float | None
+) -> tuple[FloatArray, float]:
+    n, m = cost.n_states, cost.n_inputs
+    basis = QuadraticBasis(n + m)
+    z = np.concatenate([data.x, data.u], axis=1)
+    z_next = np.concatenate([data.x_next, -data.x_next @ K.T], axis=1)
+    fit = full_rank_lstsq(
+        basis(z) - basis(z_next), cost.stage(data.x, data.u), what="Q-function evaluation",
+        rtol=rank_rtol, hint=_EXCITE_HINT,
+    )
+    return basis.P_from_weights(fit.w), fit.condition
+
+
 def evaluate_policy_lstsq(
     data: Transitions,
     cost: QuadraticCost,
     K: ArrayLike,
     *,
-    rank_rtol: float = 1e-8,
+    rank_rtol: float | None = None,
 ) -> FloatArray:
     """PI evaluation (17) by least squares: returns P_{j+1} (n, n).
 
     p^T (xbar(x_k) - xbar(x_{k+1})) = x_k^T (Q + K^T R K) x_k over on-policy data u_k = -K x_k
     (equivalently r(x_k, u_k) on the right, which is what is used, so it also holds for
-    a callable policy as long as u_k is the policy's action).
+    a callable policy as long as u_k is the policy's action). ``rank_rtol``: see
+    :class:`LQROptions`.
     """
     _check_data(data, cost)
     as_matrix("K", K, (cost.n_inputs, cost.n_states))
-    basis = QuadraticBasis(cost.n_states)
-    Phi = basis(data.x) - basis(data.x_next)
-    r = cost.stage(data.x, data.u)
-    p = _lstsq(Phi, r, "policy evaluation (17)", rank_rtol)
-    return basis.P_from_weights(p)
+    return _evaluate(data, cost, rank_rtol)[0]
 
 
 def value_update_lstsq(
@@ -427,16 +458,12 @@ def value_update_lstsq(
     cost: QuadraticCost,
     P_prev: ArrayLike,
     *,
-    rank_rtol: float = 1e-8,
+    rank_rtol: float | None = None,
 ) -> FloatArray:
     """VI value update (19) by least squares: p^T xbar(x_k) = r(x_k, u_k) + p_j^T xbar(x_{k+1})."""
     _check_data(data, cost)
     n = cost.n_states
-    P_prev = as_matrix("P_prev", P_prev, (n, n))
-    basis = QuadraticBasis(n)
-    y = cost.stage(data.x, data.u) + np.einsum("ki,ij,kj->k", data.x_next, P_prev, data.x_next)
-    p = _lstsq(basis(data.x), y, "value update (19)", rank_rtol)
-    return basis.P_from_weights(p)
+    return _value_update(data, cost, as_matrix("P_prev", P_prev, (n, n)), rank_rtol)[0]
 
 
 def improve_policy_lstsq(
@@ -445,7 +472,7 @@ def improve_policy_lstsq(
     B: ArrayLike,
     P: ArrayLike,
     *,
-    rank_rtol: float = 1e-8,
+    rank_rtol: float | None = None,
 ) -> FloatArray:
     """Improvement (18)/(20) with B only: K_{j+1} (m, n).
 
@@ -456,15 +483,7 @@ def improve_policy_lstsq(
     n, m = cost.n_states, cost.n_inputs
     B = as_matrix("B", B, (n, m))
     P = as_matrix("P", P, (n, n))
-    Ax = data.x_next - data.u @ B.T  # (N, n): A x_k from the samples
-    S = cost.R + B.T @ P @ B
-    target = np.asarray(np.linalg.solve(S, B.T @ P @ Ax.T), dtype=float).T  # (N, m): K_{j+1} x_k
-    KT = _lstsq(data.x, target, "policy improvement (18)", rank_rtol)
-    return KT.T
-
-
-def _q_basis(n: int, m: int) -> QuadraticBasis:
-    return QuadraticBasis(n + m)
+    return _improve(data, cost, B, P, rank_rtol)[0]
 
 
 def q_evaluate_lstsq(
@@ -472,7 +491,7 @@ def q_evaluate_lstsq(
     cost: QuadraticCost,
     K: ArrayLike,
     *,
-    rank_rtol: float = 1e-8,
+    rank_rtol: float | None = None,
 ) -> FloatArray:
     """Q-function evaluation of u = -K x by least squares: returns H ((n+m), (n+m)).
 
@@ -480,15 +499,44 @@ def q_evaluate_lstsq(
     z_{k+1} = [x_{k+1}; -K x_{k+1}]; the regressor must have rank (n+m)(n+m+1)/2.
     """
     _check_data(data, cost)
-    n, m = cost.n_states, cost.n_inputs
+    K = as_matrix("K", K, (cost.n_inputs, cost.n_states))
+    return _q_evaluate(data, cost, K, rank_rtol)[0]
+
+
+def closed_loop_estimate(
+    data: Transitions, K: ArrayLike, B: ArrayLike | None = None, *, rank_rtol: float | None = None
+) -> tuple[FloatArray, float]:
+    """The closed-loop map A - B K estimated from measured transitions, and its fit's condition.
+
+    With B known, A is the least-squares fit of x_{k+1} - B u_k = A x_k (the states must span
+    R^n); with ``B=None``, [A B] is the fit of x_{k+1} = A x_k + B u_k (the pairs [x_k; u_k] must
+    span R^{n+m}, which needs probing noise in u). Exact for noise-free linear data; for a
+    nonlinear plant it is the best linear model of the batch.
+
+    Returns
+    -------
+    (M, condition): M (n, n) = A_hat - B_hat K and the condition number of the regressor.
+    """
+    if not isinstance(data, Transitions):
+        raise InvalidParameterError(f"data must be Transitions, got {type(data).__name__}")
+    n, m = data.x.shape[1], data.u.shape[1]
     K = as_matrix("K", K, (m, n))
-    basis = _q_basis(n, m)
-    z = np.concatenate([data.x, data.u], axis=1)
-    z_next = np.concatenate([data.x_next, -data.x_next @ K.T], axis=1)
-    h = _lstsq(
-        basis(z) - basis(z_next), cost.stage(data.x, data.u), "Q-function evaluation", rank_rtol
-    )
-    return basis.P_from_weights(h)
+    hint = "the batch does not excite every state" + (" and input" if B is None else "")
+    if B is None:
+        fit = full_rank_lstsq(
+            np.concatenate([data.x, data.u], axis=1), data.x_next,
+            what="closed-loop estimate ([A B] from the last batch)", rtol=rank_rtol, hint=hint,
+        )
+        AB = fit.w.T
+        A_hat, B_hat = AB[:, :n], AB[:, n:]
+    else:
+        B_hat = as_matrix("B", B, (n, m))
+        fit = full_rank_lstsq(
+            data.x, data.x_next - data.u @ B_hat.T,
+            what="closed-loop estimate (A from the last batch)", rtol=rank_rtol, hint=hint,
+        )
+        A_hat = fit.w.T
+    return np.asarray(A_hat - B_hat @ K, dtype=float), fit.condition
 
 
 # ---------------------------------------------------------------------------------------------
@@ -502,7 +550,10 @@ def _check_problem(system: Any, cost: Any) -> None:
             f"system must be a DiscreteTimeSystem, got {type(system).__name__}"
         )
     if not isinstance(cost, QuadraticCost):
-        raise InvalidParameterError(f"cost must be a QuadraticCost, got {type(cost).__name__}")
+        raise InvalidParameterError(
+            f"cost must be a QuadraticCost (the DT LQR solvers need r = x^T Q x + u^T R u, "
+            f"whose optimal policy is linear), got {type(cost).__name__}"
+        )
     if cost.n_states != system.n_states or cost.n_inputs != system.n_inputs:
         raise ShapeError(
             f"cost is for n = {cost.n_states}, m = {cost.n_inputs} but the system has "
@@ -510,18 +561,13 @@ def _check_problem(system: Any, cost: Any) -> None:
         )
 
 
-def _rng(rng: np.random.Generator | None, needed: bool) -> np.random.Generator:
+def _require_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
     if rng is None:
-        if needed:
-            raise InvalidParameterError(
-                "rng is required for data-driven solvers: pass np.random.default_rng(seed)"
-            )
-        return np.random.default_rng(0)
-    if not isinstance(rng, np.random.Generator):
         raise InvalidParameterError(
-            f"rng must be a numpy.random.Generator, got {type(rng).__name__}"
+            "rng is required for the data-driven solvers (method='data', actor_critic, "
+            "q_learning): pass a numpy Generator or an int seed; nothing is seeded silently"
         )
-    return rng
+    return as_generator(rng)
 
 
 def _input_matrix(system: DiscreteTimeSystem) -> FloatArray:
@@ -530,7 +576,7 @@ def _input_matrix(system: DiscreteTimeSystem) -> FloatArray:
 
 
 def _greedy(cost: QuadraticCost, B: FloatArray, P: FloatArray, A: FloatArray) -> FloatArray:
-    """(18): K = (R + B^T P B)^{-1} B^T P A."""
+    """(18): K = (R + B^T P B)^{-1} B^T P A (the exact DT minimizer for V = x^T P x)."""
     return np.asarray(np.linalg.solve(cost.R + B.T @ P @ B, B.T @ P @ A), dtype=float)
 
 
@@ -553,53 +599,143 @@ def _check_evaluated(P: FloatArray, j: int, what: str) -> None:
         )
 
 
-def _rel_change(P_new: FloatArray, P_old: FloatArray | None) -> float:
-    if P_old is None:
-        return np.inf
-    return float(np.linalg.norm(P_new - P_old) / max(float(np.linalg.norm(P_new)), 1e-300))
-
-
-def _finish(
-    algorithm: str,
-    method: str,
-    Ps: list[FloatArray],
-    Ks: list[FloatArray],
-    converged: bool,
-    n_samples: int,
-    opts: LQROptions,
-    change: float,
-    H: FloatArray | None = None,
-) -> LQRResult:
-    n_iter = len(Ps)
-    if converged:
-        msg = (
-            f"converged in {n_iter} iterations (relative change in P {change:.2e} "
-            f"<= tol {opts.tol:g})"
+def _check_admissible(A: FloatArray, B: FloatArray, K: FloatArray) -> None:
+    rho = spectral_radius(A - B @ K)
+    if rho >= 1.0:
+        raise NotStabilizingError(
+            f"K0 is not stabilizing: spectral radius of A - B K0 is {rho:.6g} (must be < 1); "
+            "policy iteration needs an admissible initial policy"
         )
-    else:
-        msg = (
-            f"not converged after {n_iter} iterations (max_iter): relative change in P "
-            f"{change:.2e} > tol {opts.tol:g}"
-        )
-        warnings.warn(f"{algorithm} ({method}): {msg}", ConvergenceWarning, stacklevel=3)
-    return LQRResult(
-        P=Ps[-1],
-        K=Ks[-1],
-        converged=converged,
-        n_iter=n_iter,
-        n_samples=n_samples,
-        P_history=np.array(Ps),
-        K_history=np.array(Ks),
-        message=msg,
-        algorithm=algorithm,
-        method=method,
-        H=H,
-        options=opts,
-    )
 
 
 def _n_per_iter(opts: LQROptions, unknowns: int) -> int:
     return int(opts.samples_per_iter) if opts.samples_per_iter is not None else 2 * unknowns
+
+
+@dataclass(eq=False)
+class _Trace:
+    """What a run has produced so far; a failure keeps it as the returned iterate."""
+
+    Ks: list[FloatArray]
+    Ps: list[FloatArray] = field(default_factory=list)
+    n_samples: int = 0
+    change: float = np.inf
+    data: Transitions | None = None  # the last batch of transitions
+    H: FloatArray | None = None
+    conditions: dict[str, list[float]] = field(default_factory=dict)
+
+    def record(self, P: FloatArray, K: FloatArray, tol: float) -> bool:
+        """Append a value step and its improved gain; True when the change is <= tol."""
+        if self.Ps:
+            self.change = float(
+                np.linalg.norm(P - self.Ps[-1]) / max(float(np.linalg.norm(P)), 1e-300)
+            )
+        self.Ps.append(P)
+        self.Ks.append(K)
+        return self.change <= tol
+
+    def condition(self, key: str, value: float) -> None:
+        self.conditions.setdefault(key, []).append(float(value))
+
+
+def _closed_loop(
+    trace: _Trace, A: FloatArray | None, B: FloatArray | None, rank_rtol: float | None,
+    stats: dict[str, Any],
+) -> float:
+    """Spectral radius of the final closed loop: exact from A (model), else estimated."""
+    K = trace.Ks[-1]
+    if A is not None and B is not None:
+        stats["spectral_radius_of"] = "A - B K (model)"
+        rho = spectral_radius(A - B @ K)
+    else:
+        data = trace.data  # set: every data iteration measures a batch before its value step
+        if data is None:
+            raise InvalidParameterError("a data solver ended without measuring any transitions")
+        M, cond = closed_loop_estimate(data, K, B, rank_rtol=rank_rtol)
+        stats["condition_closed_loop"] = cond
+        stats["spectral_radius_of"] = (
+            "A_hat - B K, A_hat fit to the last batch" if B is not None
+            else "A_hat - B_hat K, [A_hat B_hat] fit to the last batch"
+        )
+        rho = spectral_radius(M)
+    stats["spectral_radius"] = rho
+    return rho
+
+
+def _run(
+    algorithm: str,
+    method: str,
+    n: int,
+    trace: _Trace,
+    opts: LQROptions,
+    throw: bool,
+    loop: Callable[[], bool],
+    A: FloatArray | None = None,
+    B: FloatArray | None = None,
+    *,
+    stacklevel: int = 4,
+) -> LQRResult:
+    """Run ``loop`` (True: converged) and give it its status, stats and the ``throw`` rule.
+
+    A converged run must pass the closed-loop check (spectral radius of the final A - B K,
+    exact or estimated, below 1) to be SUCCESS; else it is NOT_STABILIZING.
+    """
+    what = f"{algorithm} ({method})"
+    stats: dict[str, Any] = {}
+    try:
+        converged = loop()
+        n_iter = len(trace.Ps)
+        rho = _closed_loop(trace, A, B, opts.rank_rtol, stats)
+        where = f"spectral radius of {stats['spectral_radius_of']} is {rho:.6g}"
+        if converged and rho >= 1.0:  # finish() raises it as NotStabilizingError when throw
+            status = Status.NOT_STABILIZING
+            message = (
+                f"{what}: converged in {n_iter} iterations, but the final gain is not "
+                f"stabilizing: {where} (>= 1); a non-stabilizing solution of the Riccati "
+                "equation (is (A, Q^(1/2)) detectable? an unstable mode that Q does not see is "
+                "left alone)"
+            )
+        elif converged:
+            status = Status.SUCCESS
+            message = (
+                f"{what}: converged in {n_iter} iterations (relative change in P "
+                f"{trace.change:.2e} <= tol {opts.tol:g}); {where}"
+            )
+        else:
+            status = Status.MAX_ITER
+            message = (
+                f"{what}: not converged after {n_iter} iterations (max_iter): relative change "
+                f"in P {trace.change:.2e} > tol {opts.tol:g}; {where}"
+                + (" (not stabilizing)" if rho >= 1.0 else "")
+            )
+    except _FAILURES as exc:
+        if throw:
+            raise
+        failed = status_of(exc)
+        if failed is None:  # not reachable: every class of _FAILURES has a status
+            raise
+        status = failed
+        message = f"{what}: {exc}"
+    stats["rel_change"] = trace.change
+    for key, values in trace.conditions.items():
+        stats[f"condition_{key}"] = np.array(values)
+    m = trace.Ks[0].shape[0]
+    result = LQRResult(
+        status=status,
+        message=message,
+        n_iter=len(trace.Ps),
+        stats=stats,
+        P=trace.Ps[-1] if trace.Ps else np.zeros((n, n)),
+        K=trace.Ks[-1],
+        n_samples=trace.n_samples,
+        P_history=np.array(trace.Ps) if trace.Ps else np.zeros((0, n, n)),
+        K_history=np.array(trace.Ks).reshape(len(trace.Ks), m, n),
+        algorithm=algorithm,
+        method=method,
+        H=trace.H,
+        options=opts,
+    )
+    return finish(result, throw, stacklevel=stacklevel)  # the warning points at the caller
 
 
 # ---------------------------------------------------------------------------------------------
@@ -607,16 +743,15 @@ def _n_per_iter(opts: LQROptions, unknowns: int) -> int:
 # ---------------------------------------------------------------------------------------------
 
 
-def _value_policy_loop(
+def _pi_vi(
     name: Literal["policy_iteration", "value_iteration"],
     system: DiscreteTimeSystem,
     cost: QuadraticCost,
     K: FloatArray,
     method: Method,
-    rng: np.random.Generator | None,
+    rng: np.random.Generator | int | None,
     opts: LQROptions,
-    model_value: Callable[[FloatArray, FloatArray, FloatArray, FloatArray], FloatArray],
-    data_value: Callable[[Transitions, FloatArray, FloatArray], FloatArray],
+    throw: bool,
 ) -> LQRResult:
     """The loop shared by PI and VI: value step (17)/(19), then greedy improvement (18)/(20).
 
@@ -624,44 +759,57 @@ def _value_policy_loop(
     ``method="model"`` uses A and B, ``method="data"`` least squares on fresh samples of the
     policy K_j and B only.
     """
-    what = name.replace("_", " ")
+    pi = name == "policy_iteration"
     n = system.n_states
-    Ks, Ps = [K], []
-    P_old = np.zeros((n, n))
-    change, n_samples = np.inf, 0
+    Q, R = cost.Q, cost.R
+    trace = _Trace([K])
+    A: FloatArray | None = None
     if method == "model":
         lin = as_linear_dt(system)
         A, B = lin.A, lin.B
     else:
-        gen = _rng(rng, needed=True)
+        gen = _require_rng(rng)
         B = _input_matrix(system)
         ex = opts.exploration or Exploration()
         N = _n_per_iter(opts, minimal_samples(n))
-    converged = False
-    for j in range(opts.max_iter):
-        if method == "model":
-            P = model_value(A, B, K, P_old)
-            P = 0.5 * (P + P.T)
-            _check_value(P, opts, j, what)
-            K = _greedy(cost, B, P, A)  # (18) / (20)
-        else:
-            data = collect_transitions(
-                system, K, N, gen, ex, divergence_bound=opts.divergence_bound
-            )
-            n_samples += N
-            P = data_value(data, K, P_old)
-            _check_value(P, opts, j, what)
-            if name == "policy_iteration":
-                _check_evaluated(P, j, "policy iteration (data)")
-            K = improve_policy_lstsq(data, cost, B, P, rank_rtol=opts.rank_rtol)  # (18) / (20)
-        Ps.append(P)
-        Ks.append(K)
-        change = _rel_change(P, P_old if j > 0 else None)
-        P_old = P
-        if change <= opts.tol:
-            converged = True
-            break
-    return _finish(name, method, Ps, Ks, converged, n_samples, opts, change)
+
+    def loop() -> bool:
+        K = trace.Ks[-1]
+        if pi and A is not None:
+            _check_admissible(A, B, K)
+        P_old = np.zeros((n, n))
+        for j in range(opts.max_iter):
+            if A is not None:
+                Acl = A - B @ K
+                if pi:  # (17) model based: P = Acl^T P Acl + Q + K^T R K (discrete Lyapunov)
+                    P = sla.solve_discrete_lyapunov(Acl.T, Q + K.T @ R @ K)
+                else:  # (19) model based: the Riccati difference equation
+                    P = Q + K.T @ R @ K + Acl.T @ P_old @ Acl
+                P = 0.5 * (P + P.T)
+                _check_value(P, opts, j, name.replace("_", " "))
+                K = _greedy(cost, B, P, A)  # (18) / (20)
+            else:
+                data = collect_transitions(
+                    system, K, N, gen, ex, divergence_bound=opts.divergence_bound
+                )
+                trace.n_samples += N
+                trace.data = data
+                if pi:
+                    P, cond = _evaluate(data, cost, opts.rank_rtol)  # (17)
+                else:
+                    P, cond = _value_update(data, cost, P_old, opts.rank_rtol)  # (19)
+                trace.condition("value_step", cond)
+                _check_value(P, opts, j, name.replace("_", " "))
+                if pi:
+                    _check_evaluated(P, j, "policy iteration (data)")
+                K, cond = _improve(data, cost, B, P, opts.rank_rtol)  # (18) / (20)
+                trace.condition("improvement", cond)
+            P_old = P
+            if trace.record(P, K, opts.tol):
+                return True
+        return False
+
+    return _run(name, method, n, trace, opts, throw, loop, A, B, stacklevel=5)
 
 
 def policy_iteration(
@@ -670,8 +818,10 @@ def policy_iteration(
     K0: ArrayLike,
     *,
     method: Method = "model",
-    rng: np.random.Generator | None = None,
-    options: LQROptions | Mapping[str, Any] | None = None,
+    rng: np.random.Generator | int | None = None,
+    options: LQROptions | None = None,
+    throw: bool = True,
+    **option_keywords: Any,
 ) -> LQRResult:
     """Policy iteration (Hewer) for DT LQR, eqs. (17)-(18), from an admissible K0 (u = -K0 x).
 
@@ -680,12 +830,13 @@ def policy_iteration(
     system : DiscreteLinearSystem for ``method="model"``; any DiscreteTimeSystem with constant
         g(x) = B for ``method="data"`` (only ``step`` and ``g(0)`` are used, never A)
     cost : QuadraticCost(Q, R)
-    K0 : (m, n) stabilizing gain; ``method="model"`` refuses a non-stabilizing one with
-        NotStabilizingError naming the spectral radius of A - B K0 (from data a non-PSD
-        evaluated cost raises the same error)
+    K0 : (m, n) stabilizing gain. ``method="model"`` checks it first: a spectral radius of
+        A - B K0 >= 1 is a NOT_STABILIZING result (raised as NotStabilizingError naming the
+        radius with ``throw=True``); from data a non-PSD evaluated cost is the same failure
     method : "model" (Lyapunov equation) or "data" (least squares (17) on samples)
-    rng : numpy Generator, required for ``method="data"``
-    options : LQROptions or a mapping of its fields
+    rng : numpy Generator or int seed, required for ``method="data"`` (unused for "model")
+    options : LQROptions, or its fields as keywords (``max_iter=50``)
+    throw : raise failures (True) or return them as the result's status (False)
 
     Returns
     -------
@@ -693,29 +844,9 @@ def policy_iteration(
     """
     check_option("method", method, ("model", "data"))
     _check_problem(system, cost)
-    opts = _options(options)
-    n, m = system.n_states, system.n_inputs
-    K = as_matrix("K0", K0, (m, n))
-    if method == "model":
-        lin = as_linear_dt(system)
-        rho = spectral_radius(lin.A - lin.B @ K)
-        if rho >= 1.0:
-            raise NotStabilizingError(
-                f"K0 is not stabilizing: spectral radius of A - B K0 is {rho:.6g} (must be < 1); "
-                "policy iteration needs an admissible initial policy"
-            )
-
-    def model_value(A: FloatArray, B: FloatArray, K: FloatArray, P_old: FloatArray) -> FloatArray:
-        # (17) model based: P = Acl^T P Acl + Q + K^T R K (discrete Lyapunov)
-        Acl = A - B @ K
-        return sla.solve_discrete_lyapunov(Acl.T, cost.Q + K.T @ cost.R @ K)
-
-    def data_value(data: Transitions, K: FloatArray, P_old: FloatArray) -> FloatArray:
-        return evaluate_policy_lstsq(data, cost, K, rank_rtol=opts.rank_rtol)  # (17)
-
-    return _value_policy_loop(
-        "policy_iteration", system, cost, K, method, rng, opts, model_value, data_value
-    )
+    opts = resolve_options(LQROptions, options, option_keywords)
+    K = as_matrix("K0", K0, (system.n_inputs, system.n_states))
+    return _pi_vi("policy_iteration", system, cost, K, method, rng, opts, throw)
 
 
 def value_iteration(
@@ -723,9 +854,11 @@ def value_iteration(
     cost: QuadraticCost,
     *,
     method: Method = "model",
-    rng: np.random.Generator | None = None,
+    rng: np.random.Generator | int | None = None,
     K0: ArrayLike | None = None,
-    options: LQROptions | Mapping[str, Any] | None = None,
+    options: LQROptions | None = None,
+    throw: bool = True,
+    **option_keywords: Any,
 ) -> LQRResult:
     """Value iteration (Lancaster / HDP) for DT LQR, eqs. (19)-(20), from P_0 = 0.
 
@@ -735,27 +868,23 @@ def value_iteration(
         g(x) = B for ``method="data"`` (only ``step`` and ``g(0)``, never A)
     cost : QuadraticCost(Q, R)
     method : "model" (Riccati difference equation) or "data" (least squares (19) on samples)
-    rng : numpy Generator, required for ``method="data"``
+    rng : numpy Generator or int seed, required for ``method="data"`` (unused for "model")
     K0 : optional (m, n) first gain (any, no admissibility needed); default the greedy gain of
         P_0 = 0, i.e. K_0 = 0, with which the iterates increase monotonically from 0 to P*
-    options : LQROptions or a mapping of its fields
+    options : LQROptions, or its fields as keywords
+    throw : raise failures (True) or return them as the result's status (False)
+
+    Returns
+    -------
+    LQRResult. A converged VI whose final gain does not stabilize the plant (an undetectable
+    (A, Q^(1/2)): VI then converges to a non-stabilizing Riccati solution) is NOT_STABILIZING.
     """
     check_option("method", method, ("model", "data"))
     _check_problem(system, cost)
-    opts = _options(options)
+    opts = resolve_options(LQROptions, options, option_keywords)
     n, m = system.n_states, system.n_inputs
     K = np.zeros((m, n)) if K0 is None else as_matrix("K0", K0, (m, n))
-
-    def model_value(A: FloatArray, B: FloatArray, K: FloatArray, P_old: FloatArray) -> FloatArray:
-        Acl = A - B @ K
-        return cost.Q + K.T @ cost.R @ K + Acl.T @ P_old @ Acl  # (19) model based
-
-    def data_value(data: Transitions, K: FloatArray, P_old: FloatArray) -> FloatArray:
-        return value_update_lstsq(data, cost, P_old, rank_rtol=opts.rank_rtol)  # (19)
-
-    return _value_policy_loop(
-        "value_iteration", system, cost, K, method, rng, opts, model_value, data_value
-    )
+    return _pi_vi("value_iteration", system, cost, K, method, rng, opts, throw)
 
 
 def actor_critic(
@@ -763,8 +892,10 @@ def actor_critic(
     cost: QuadraticCost,
     K0: ArrayLike,
     *,
-    rng: np.random.Generator | None = None,
-    options: LQROptions | Mapping[str, Any] | None = None,
+    rng: np.random.Generator | int | None = None,
+    options: LQROptions | None = None,
+    throw: bool = True,
+    **option_keywords: Any,
 ) -> LQRResult:
     """Actor-critic TD learning (slides 15-16) for DT LQR from an admissible actor K0.
 
@@ -773,78 +904,90 @@ def actor_critic(
     sample the critic p takes one recursive-least-squares step on the TD residual
     e_k = r_k + p^T xbar(x_{k+1}) - p^T xbar(x_k) (covariance reset to ``rls_init`` I, p warm
     started, at the start of each policy period of ``samples_per_iter`` steps, extended by
-    further such chunks while the period's TD regressor is rank deficient). At the end of
-    the period the actor u = -K x is refitted to the critic's greedy control with B only:
-    K x_k = (R + B^T P B)^{-1} B^T P (x_{k+1} - B u_k) (eq. 21 with sigma(x) = x). Never reads A.
+    further such chunks while the period's TD regressor is rank deficient by the module's
+    full-rank rule). At the end of the period the actor u = -K x is refitted to the critic's
+    greedy control with B only: K x_k = (R + B^T P B)^{-1} B^T P (x_{k+1} - B u_k) (eq. 21 with
+    sigma(x) = x). Never reads A.
 
-    A diverging actor (states beyond ``divergence_bound``) raises DivergenceError.
+    A diverging actor (states beyond ``divergence_bound``) is DIVERGED, a period that stays
+    rank deficient NOT_EXCITED, a non-PSD critic NOT_STABILIZING (raised with ``throw=True``).
+    ``rng`` (Generator or int seed) is required; ``options`` / keywords and ``throw`` as in
+    :func:`policy_iteration`.
     """
     _check_problem(system, cost)
-    opts = _options(options)
-    gen = _rng(rng, needed=True)
+    opts = resolve_options(LQROptions, options, option_keywords)
+    gen = _require_rng(rng)
     n, m = system.n_states, system.n_inputs
-    K = as_matrix("K0", K0, (m, n))
+    K0 = as_matrix("K0", K0, (m, n))
     B = _input_matrix(system)
     basis = QuadraticBasis(n)
     L = basis.n_features
     ex = opts.exploration or Exploration(reset_every=10)
     N = _n_per_iter(opts, L)
-    p = np.zeros(L)
-    Ks, Ps = [K], []
-    change, P_old, n_samples = np.inf, None, 0
-    converged = False
-    for j in range(opts.max_iter):
-        # the period lasts until the TD data excite every critic weight: chunks of N samples,
-        # at most ``max_period_chunks`` of them, are measured before the actor is updated
-        chunks: list[Transitions] = []
-        while True:
-            chunks.append(
-                collect_transitions(system, K, N, gen, ex, divergence_bound=opts.divergence_bound)
-            )
-            n_samples += N
-            data = Transitions(
-                np.concatenate([c.x for c in chunks]),
-                np.concatenate([c.u for c in chunks]),
-                np.concatenate([c.x_next for c in chunks]),
-            )
-            # TD regressor (N, L) and targets; each row is divided by |x_k|^2 (both sides are
-            # quadratic in x), so late, small states of a trajectory weigh as much as early ones
-            scale = 1.0 / np.maximum(np.einsum("ki,ki->k", data.x, data.x), 1e-300)
-            dphi = (basis(data.x) - basis(data.x_next)) * scale[:, None]
-            r = cost.stage(data.x, data.u) * scale
-            sv = np.linalg.svd(dphi, compute_uv=False)
-            rank = int(np.sum(sv > opts.rank_rtol * sv[0])) if sv[0] > 0 else 0
-            if rank == L:
-                break
-            if len(chunks) >= opts.max_period_chunks:
-                raise InsufficientExcitationError(
-                    f"actor-critic period {j}: the TD regressor has rank {rank} but there are "
-                    f"{L} critic weights ({data.n_samples} samples); add excitation (more "
-                    "frequent state resets, larger max_period_chunks)"
+    trace = _Trace([K0])
+
+    def loop() -> bool:
+        K = K0
+        p = np.zeros(L)
+        for j in range(opts.max_iter):
+            # the period lasts until the TD data excite every critic weight: chunks of N
+            # samples, at most ``max_period_chunks`` of them, are measured before the actor
+            # is updated
+            chunks: list[Transitions] = []
+            while True:
+                chunks.append(
+                    collect_transitions(
+                        system, K, N, gen, ex, divergence_bound=opts.divergence_bound
+                    )
                 )
-        # critic: recursive least squares on the TD residual, one update per transition, in
-        # square-root information form (QR update of [R_f z]; S = (R_f^T R_f)^{-1} is the RLS
-        # covariance), started from the prior S_0 = rls_init I around the previous critic
-        Rz = np.zeros((L + 1, L + 1))
-        Rz[:L, :L] = np.eye(L) / np.sqrt(opts.rls_init)
-        Rz[:L, L] = Rz[:L, :L] @ p
-        for k in range(data.n_samples):
-            Rz[L, :L], Rz[L, L] = dphi[k], r[k]
-            Rz[:L] = np.linalg.qr(Rz, mode="r")[:L]
-            Rz[L] = 0.0
-        p = sla.solve_triangular(Rz[:L, :L], Rz[:L, L])
-        P = basis.P_from_weights(p)
-        _check_value(P, opts, j, "actor-critic")
-        _check_evaluated(P, j, "actor-critic")
-        K = improve_policy_lstsq(data, cost, B, P, rank_rtol=opts.rank_rtol)  # actor update
-        Ps.append(P)
-        Ks.append(K)
-        change = _rel_change(P, P_old)
-        P_old = P
-        if change <= opts.tol:
-            converged = True
-            break
-    return _finish("actor_critic", "data", Ps, Ks, converged, n_samples, opts, change)
+                trace.n_samples += N
+                data = Transitions(
+                    np.concatenate([c.x for c in chunks]),
+                    np.concatenate([c.u for c in chunks]),
+                    np.concatenate([c.x_next for c in chunks]),
+                )
+                # TD regressor (N, L) and targets; each row is divided by |x_k|^2 (both sides
+                # are quadratic in x), so late, small states of a trajectory weigh as much as
+                # early ones
+                scale = 1.0 / np.maximum(np.einsum("ki,ki->k", data.x, data.x), 1e-300)
+                dphi = (basis(data.x) - basis(data.x_next)) * scale[:, None]
+                r = cost.stage(data.x, data.u) * scale
+                try:  # the full-rank rule; the critic itself comes from the RLS below
+                    fit = full_rank_lstsq(
+                        dphi, r, what=f"actor-critic period {j}: the TD regressor",
+                        rtol=opts.rank_rtol, hint=_EXCITE_HINT,
+                    )
+                except InsufficientExcitationError as exc:
+                    if len(chunks) >= opts.max_period_chunks:
+                        raise InsufficientExcitationError(
+                            f"{exc}; after {len(chunks)} chunk(s) of {N} samples (add excitation: "
+                            "more frequent state resets, larger max_period_chunks)"
+                        ) from exc
+                    continue
+                trace.condition("value_step", fit.condition)
+                break
+            # critic: recursive least squares on the TD residual, one update per transition, in
+            # square-root information form (QR update of [R_f z]; S = (R_f^T R_f)^{-1} is the
+            # RLS covariance), started from the prior S_0 = rls_init I around the previous critic
+            Rz = np.zeros((L + 1, L + 1))
+            Rz[:L, :L] = np.eye(L) / np.sqrt(opts.rls_init)
+            Rz[:L, L] = Rz[:L, :L] @ p
+            for k in range(data.n_samples):
+                Rz[L, :L], Rz[L, L] = dphi[k], r[k]
+                Rz[:L] = np.linalg.qr(Rz, mode="r")[:L]
+                Rz[L] = 0.0
+            p = sla.solve_triangular(Rz[:L, :L], Rz[:L, L])
+            P = basis.P_from_weights(p)
+            trace.data = data
+            _check_value(P, opts, j, "actor-critic")
+            _check_evaluated(P, j, "actor-critic")
+            K, cond = _improve(data, cost, B, P, opts.rank_rtol)  # actor update
+            trace.condition("improvement", cond)
+            if trace.record(P, K, opts.tol):
+                return True
+        return False
+
+    return _run("actor_critic", "data", n, trace, opts, throw, loop, None, B)
 
 
 def q_learning(
@@ -852,45 +995,53 @@ def q_learning(
     cost: QuadraticCost,
     K0: ArrayLike,
     *,
-    rng: np.random.Generator | None = None,
-    options: LQROptions | Mapping[str, Any] | None = None,
+    rng: np.random.Generator | int | None = None,
+    options: LQROptions | None = None,
+    throw: bool = True,
+    **option_keywords: Any,
 ) -> LQRResult:
     """Q-learning policy iteration for DT LQR (Bradtke, Ydstie & Barto 1994), model free.
 
     Q_K(x, u) = z^T H z, z = [x; u]; evaluation h^T (zbar(z_k) - zbar(z_{k+1})) = r(x_k, u_k)
     with z_{k+1} = [x_{k+1}; -K_j x_{k+1}], improvement K_{j+1} = H_uu^{-1} H_ux. Reads neither A
-    nor B (only ``system.step``). Default exploration: i.i.d. uniform states in [-1, 1]^n and
-    Gaussian probing with std 1 on u. A regressor of rank below (n+m)(n+m+1)/2 (e.g.
-    ``probe_std=0``) raises InsufficientExcitationError with the rank and the number of unknowns.
+    nor B (only ``system.step``; the closed-loop check fits [A B] to the last batch). Default
+    exploration: i.i.d. uniform states in [-1, 1]^n and Gaussian probing with std 1 on u. A
+    regressor of rank below (n+m)(n+m+1)/2 (e.g. ``probe_std=0``) is NOT_EXCITED
+    (InsufficientExcitationError with the rank and the number of unknowns when ``throw``).
 
     ``P`` is the cost of the evaluated policy, [I; -K_j]^T H [I; -K_j]; ``H`` the final Q matrix.
+    ``rng`` (Generator or int seed) is required; ``options`` / keywords and ``throw`` as in
+    :func:`policy_iteration`.
     """
     _check_problem(system, cost)
-    opts = _options(options)
-    gen = _rng(rng, needed=True)
+    opts = resolve_options(LQROptions, options, option_keywords)
+    gen = _require_rng(rng)
     n, m = system.n_states, system.n_inputs
-    K = as_matrix("K0", K0, (m, n))
+    K0 = as_matrix("K0", K0, (m, n))
     ex = opts.exploration or Exploration(probe_std=1.0)
     N = _n_per_iter(opts, minimal_samples(n, m))
-    Ks, Ps = [K], []
-    change, P_old, n_samples, H = np.inf, None, 0, None
-    converged = False
-    for j in range(opts.max_iter):
-        data = collect_transitions(system, K, N, gen, ex, divergence_bound=opts.divergence_bound)
-        n_samples += N
-        H = q_evaluate_lstsq(data, cost, K, rank_rtol=opts.rank_rtol)
-        T = np.vstack([np.eye(n), -K])
-        P = T.T @ H @ T
-        P = 0.5 * (P + P.T)
-        _check_value(P, opts, j, "Q-learning")
-        _check_evaluated(P, j, "Q-learning")
-        Huu, Hux = H[n:, n:], H[n:, :n]
-        K = np.asarray(np.linalg.solve(Huu, Hux), dtype=float)  # K_{j+1} = H_uu^{-1} H_ux
-        Ps.append(P)
-        Ks.append(K)
-        change = _rel_change(P, P_old)
-        P_old = P
-        if change <= opts.tol:
-            converged = True
-            break
-    return _finish("q_learning", "data", Ps, Ks, converged, n_samples, opts, change, H=H)
+    trace = _Trace([K0])
+
+    def loop() -> bool:
+        K = K0
+        for j in range(opts.max_iter):
+            data = collect_transitions(
+                system, K, N, gen, ex, divergence_bound=opts.divergence_bound
+            )
+            trace.n_samples += N
+            trace.data = data
+            H, cond = _q_evaluate(data, cost, K, opts.rank_rtol)
+            trace.condition("value_step", cond)
+            T = np.vstack([np.eye(n), -K])
+            P = T.T @ H @ T
+            P = 0.5 * (P + P.T)
+            _check_value(P, opts, j, "Q-learning")
+            _check_evaluated(P, j, "Q-learning")
+            Huu, Hux = H[n:, n:], H[n:, :n]
+            K = np.asarray(np.linalg.solve(Huu, Hux), dtype=float)  # K_{j+1} = H_uu^{-1} H_ux
+            trace.H = H
+            if trace.record(P, K, opts.tol):
+                return True
+        return False
+
+    return _run("q_learning", "data", n, trace, opts, throw, loop)

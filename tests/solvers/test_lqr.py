@@ -28,6 +28,7 @@ from adpkit.errors import (
     UnknownOptionError,
 )
 from adpkit.oracles import dare, dt_policy_cost
+from adpkit.solution import Status
 from adpkit.solvers.lqr import (
     Exploration,
     LQROptions,
@@ -166,7 +167,7 @@ def test_random_systems_match_scipy_dare(n, m, seed):
         assert np.linalg.norm(res.K - K_ref) <= REL_TOL * max(1.0, np.linalg.norm(K_ref)), name
 
 
-def test_ill_conditioned_problem_is_refused_not_answered_wrong():
+def test_ill_conditioned_problem_is_not_reported_as_success():
     rng = np.random.default_rng(1160)  # the draw of the property test above with this seed
     n, m = int(rng.integers(1, 7)), int(rng.integers(1, 4))
     A, B = random_stabilizable(n, m, rng)
@@ -174,8 +175,14 @@ def test_ill_conditioned_problem_is_refused_not_answered_wrong():
     assert np.linalg.cond(P_ref) > 1e4
     system, cost = DiscreteLinearSystem(A, B), QuadraticCost(np.eye(n), np.eye(m))
     K0 = dare(A, B, np.eye(n), 10.0 * np.eye(m)).K
+    # the library's rank rule (rtol = max(N, L) eps) fits the data, but the iterates never
+    # settle to tol: MAX_ITER, with the regressor's conditioning in stats
+    res = policy_iteration(system, cost, K0, method="data", rng=0, throw=False)
+    assert res.status is Status.MAX_ITER and not res.converged
+    assert res.stats["condition_value_step"].min() > 1e6  # example 1: about 1e2
+    # a stated cut-off refuses these data instead (the module's tolerance before the shared rule)
     with pytest.raises(InsufficientExcitationError, match="rank"):
-        policy_iteration(system, cost, K0, method="data", rng=np.random.default_rng(0))
+        policy_iteration(system, cost, K0, method="data", rng=0, rank_rtol=1e-8)
     # the model-based solver is unaffected
     assert relative_error(policy_iteration(system, cost, K0).P, P_ref) <= REL_TOL
 
@@ -345,7 +352,10 @@ def test_insufficient_excitation_is_reported(ex1):
         evaluate_policy_lstsq(data, cost, K0_EX1)
     # actor-critic: a period too short to excite the 3 critic weights, and no extension
     short = LQROptions(samples_per_iter=2, max_period_chunks=1)
-    with pytest.raises(InsufficientExcitationError, match="TD regressor has rank 2 but there"):
+    with pytest.raises(
+        InsufficientExcitationError,
+        match=r"period 0: the TD regressor: 2 samples for 3 unknowns.*after 1 chunk\(s\) of 2",
+    ):
         actor_critic(system, cost, K0_EX1, rng=np.random.default_rng(0), options=short)
 
 
@@ -362,7 +372,9 @@ def test_unknown_options_are_refused(ex1):
     with pytest.raises(UnknownOptionError, match="'model', 'data'"):
         policy_iteration(system, cost, K0_EX1, method="montecarlo")
     with pytest.raises(UnknownOptionError, match="valid options are: max_iter, tol"):
-        value_iteration(system, cost, options={"max_iters": 3})
+        value_iteration(system, cost, max_iters=3)
+    with pytest.raises(InvalidParameterError, match="keywords instead of a mapping"):
+        value_iteration(system, cost, options={"max_iter": 3})  # no Mapping form
     with pytest.raises(UnknownOptionError, match="'uniform', 'normal'"):
         Exploration(state_distribution="sobol")
     with pytest.raises(InvalidParameterError, match="rng is required"):
