@@ -47,13 +47,13 @@ def _systems(quick: bool):
 
 
 def _run(alg: str, system, cost, K0, per_iter: int, seed: int, max_iter: int):
+    """One data-driven solve; a failure (status other than SUCCESS/MAX_ITER) raises."""
     opts = LQROptions(samples_per_iter=per_iter, max_iter=max_iter)
-    rng = np.random.default_rng(seed)
     if alg == "PI":
-        return policy_iteration(system, cost, K0, method="data", rng=rng, options=opts)
+        return policy_iteration(system, cost, K0, method="data", rng=seed, options=opts)
     if alg == "VI":
-        return value_iteration(system, cost, method="data", rng=rng, options=opts)
-    return q_learning(system, cost, K0, rng=rng, options=opts)
+        return value_iteration(system, cost, method="data", rng=seed, options=opts)
+    return q_learning(system, cost, K0, rng=seed, options=opts)
 
 
 def _best_time(fn, repeats: int) -> float:

@@ -55,21 +55,21 @@ class Config:
     """Parameters. The deck gives no numbers for the iterations (S0-02), so every data
     parameter below is a choice of the reconstruction, not in the source.
 
-    samples_per_iter : samples per iteration of the data-driven solvers (spec default 20;
-        the minimum is 3 unknowns for V, 6 for Q-learning)
-    max_iter, tol : stop when |P_{j+1} - P_j|_F <= tol |P_{j+1}|_F
-    state_scale : exploration states uniform in [-state_scale, state_scale]^2 (UNKNOWN)
-    ac_reset_every : actor-critic trajectories restart every this many steps (S0-06
-        reconstruction uses 10; the reset is not in the source)
-    q_probe_std : Gaussian probing std on u for Q-learning (UNKNOWN; 1.0)
+    lqr : the solvers' options (:class:`LQROptions`): ``max_iter`` 60, ``tol`` 1e-12 (stop when
+        |P_{j+1} - P_j|_F <= tol |P_{j+1}|_F) and ``samples_per_iter`` 20 for the data-driven
+        solvers (spec default 20; the minimum is 3 unknowns for V, 6 for Q-learning); its
+        ``exploration`` is replaced by the three below
+    exploration : PI/VI from data: one-step transitions from states uniform in
+        [-state_scale, state_scale]^2 (state_scale UNKNOWN; 1.0)
+    ac_exploration : actor-critic: trajectories restarted every 10 steps (the S0-06
+        reconstruction; the reset is not in the source)
+    q_exploration : Q-learning: one-step transitions with Gaussian probing std 1.0 on u (UNKNOWN)
     """
 
-    samples_per_iter: int = 20
-    max_iter: int = 60
-    tol: float = 1e-12
-    state_scale: float = 1.0
-    ac_reset_every: int = 10
-    q_probe_std: float = 1.0
+    lqr: LQROptions = LQROptions(max_iter=60, tol=1e-12, samples_per_iter=20)
+    exploration: Exploration = Exploration()
+    ac_exploration: Exploration = Exploration(reset_every=10)
+    q_exploration: Exploration = Exploration(probe_std=1.0)
 
 
 def _problem() -> tuple[DiscreteLinearSystem, QuadraticCost, np.ndarray]:
@@ -86,47 +86,25 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     seeds = rng.integers(0, 2**63 - 1, size=4)  # one independent stream per data solver
 
     def opts(ex: Exploration) -> LQROptions:
-        return LQROptions(
-            max_iter=config.max_iter,
-            tol=config.tol,
-            samples_per_iter=config.samples_per_iter,
-            exploration=ex,
-        )
+        return config.lqr.replace(exploration=ex)
 
-    resets = Exploration(reset_every=1, state_scale=config.state_scale)
+    pi_vi = opts(config.exploration)
     results = {
-        "pi_model": policy_iteration(system, cost, K0, options=opts(resets)),
-        "vi_model": value_iteration(system, cost, options=opts(resets)),
+        "pi_model": policy_iteration(system, cost, K0, options=pi_vi),
+        "vi_model": value_iteration(system, cost, options=pi_vi),
         "pi_data": policy_iteration(
-            system,
-            cost,
-            K0,
-            method="data",
-            rng=np.random.default_rng(seeds[0]),
-            options=opts(resets),
+            system, cost, K0, method="data", rng=np.random.default_rng(seeds[0]), options=pi_vi
         ),
         "vi_data": value_iteration(
-            system,
-            cost,
-            method="data",
-            rng=np.random.default_rng(seeds[1]),
-            options=opts(resets),
+            system, cost, method="data", rng=np.random.default_rng(seeds[1]), options=pi_vi
         ),
         "actor_critic": actor_critic(
-            system,
-            cost,
-            K0,
-            rng=np.random.default_rng(seeds[2]),
-            options=opts(
-                Exploration(reset_every=config.ac_reset_every, state_scale=config.state_scale)
-            ),
+            system, cost, K0, rng=np.random.default_rng(seeds[2]),
+            options=opts(config.ac_exploration),
         ),
         "q_learning": q_learning(
-            system,
-            cost,
-            K0,
-            rng=np.random.default_rng(seeds[3]),
-            options=opts(Exploration(state_scale=config.state_scale, probe_std=config.q_probe_std)),
+            system, cost, K0, rng=np.random.default_rng(seeds[3]),
+            options=opts(config.q_exploration),
         ),
     }
     p_ref = basis.weights_from_P(ref.P)
@@ -154,16 +132,21 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     notes = [
         "System, cost and u0 from S0-06 example 1 with the canonical B = [0, -1]^T (seed-spec 0.4);"
         " K0 = -[0.5, 1.4] in the convention u = -K x.",
-        "The deck gives no numbers for the iterations (S0-02): the exploration (states uniform in "
-        f"[-{config.state_scale:g}, {config.state_scale:g}]^2, one-step transitions for PI/VI/"
-        "Q-learning) is a choice of the reconstruction, not in the source.",
-        f"{config.samples_per_iter} samples per iteration (spec default 20; not in the source).",
-        f"Actor-critic: RLS critic along trajectories restarted every {config.ac_reset_every} "
+        "The deck gives no numbers for the iterations (S0-02): the exploration (one-step "
+        "transitions for PI/VI/Q-learning, states uniform in [-s, s]^2 with s = "
+        f"{config.exploration.state_scale:g} for PI/VI, {config.q_exploration.state_scale:g} for "
+        f"Q-learning, {config.ac_exploration.state_scale:g} for the actor-critic) is a choice of "
+        "the reconstruction, not in the source.",
+        f"{config.lqr.samples_per_iter} samples per iteration (spec default 20; not in the "
+        "source).",
+        f"Actor-critic: RLS critic along trajectories restarted every "
+        f"{config.ac_exploration.reset_every} "
         "steps (the reset follows the S0-06 reconstruction; not in the source); actor refitted "
         "to the critic's greedy control with B only after each period.",
-        f"Q-learning probing noise std {config.q_probe_std:g} on u (UNKNOWN; not in the source).",
+        f"Q-learning probing noise std {config.q_exploration.probe_std:g} on u (UNKNOWN; not in "
+        "the source).",
         "iters_to_1e-8 counts value steps until |P_j - P*|/|P*| <= 1e-8 (check A6); n_iter "
-        f"counts steps until the relative change in P is <= {config.tol:g}.",
+        f"counts steps until the relative change in P is <= {config.lqr.tol:g}.",
     ]
     return Result(metrics=metrics, arrays=arrays, notes=notes)
 
@@ -241,6 +224,6 @@ EXPERIMENT = register(
         run=run,
         plot=plot,
         checks=checks,
-        quick={"samples_per_iter": 10},
+        quick={"lqr.samples_per_iter": 10},
     )
 )

@@ -12,6 +12,7 @@ import scipy.linalg as sla
 
 from adpkit.reproductions import get_experiment
 from adpkit.reproductions._runner import run_experiment
+from adpkit.solvers.lqr import Exploration, LQROptions
 
 NAME = "jagannathan_lqr_pi_vi"
 ALGS = ("pi_model", "vi_model", "pi_data", "vi_data", "actor_critic", "q_learning")
@@ -74,3 +75,13 @@ def test_full_mode_uses_20_samples_per_iteration():
     rec = run_experiment(exp, exp.make_config(quick=False), seed=1)
     assert rec.passed, [c for c in rec.checks if not c.passed]
     assert rec.result.metrics["pi_data_n_samples"] == 20 * rec.result.metrics["pi_data_n_iter"]
+
+
+def test_config_nests_the_solver_options():
+    exp = get_experiment(NAME)
+    cfg = exp.make_config(quick=True)
+    assert isinstance(cfg.lqr, LQROptions) and isinstance(cfg.q_exploration, Exploration)
+    assert (cfg.lqr.samples_per_iter, cfg.lqr.max_iter, cfg.lqr.tol) == (10, 60, 1e-12)
+    cfg = exp.make_config(overrides={"lqr.tol": "1e-9", "q_exploration.probe_std": "0.5"})
+    assert cfg.lqr.tol == 1e-9 and cfg.q_exploration.probe_std == 0.5
+    assert cfg.lqr.samples_per_iter == 20  # full mode
