@@ -9,6 +9,7 @@ deficient; the actor-critic then refuses with InsufficientExcitationError, teste
 
 from __future__ import annotations
 
+import pickle
 import warnings
 
 import numpy as np
@@ -17,7 +18,8 @@ import scipy.linalg as sla
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from adpkit import DiscreteLinearSystem, QuadraticCost
+import adpkit
+from adpkit import DiscreteLinearSystem, QuadraticCost, TanhSaturatedCost
 from adpkit.errors import (
     ConvergenceWarning,
     DivergenceError,
@@ -34,6 +36,7 @@ from adpkit.solvers.lqr import (
     LQROptions,
     Transitions,
     actor_critic,
+    closed_loop_estimate,
     collect_transitions,
     evaluate_policy_lstsq,
     improve_policy_lstsq,
@@ -418,3 +421,154 @@ def test_non_convergence_warns_and_flags(ex1):
     with pytest.warns(ConvergenceWarning, match="not converged after 3 iterations"):
         res = value_iteration(system, cost, options=LQROptions(max_iter=3))
     assert not res.converged and res.n_iter == 3 and "max_iter" in res.message
+
+
+# --- the result contract: status, throw, stats, policy ------------------------------------------
+
+# An undetectable plant, written here: the unstable mode x1 (eigenvalue 2) is not seen by Q, and
+# B = [1; 1] drives both modes. VI from P_0 = 0 keeps P_11 = 0, so its gain leaves x1 alone and
+# converges to a non-stabilizing Riccati solution; the DARE's stabilizing solution exists.
+A_UND = np.diag([2.0, 0.5])
+B_UND = np.array([[1.0], [1.0]])
+Q_UND = np.diag([0.0, 1.0])
+
+
+@pytest.fixture
+def undetectable():
+    return DiscreteLinearSystem(A_UND, B_UND), QuadraticCost(Q_UND, 1.0)
+
+
+def test_vi_on_an_undetectable_plant_is_not_stabilizing_not_success(undetectable):
+    system, cost = undetectable
+    res = value_iteration(system, cost, throw=False)
+    assert res.status is Status.NOT_STABILIZING and not res.converged
+    assert res.K[0, 0] == 0.0  # the gain ignores the unstable mode
+    np.testing.assert_allclose(res.stats["spectral_radius"], 2.0, rtol=1e-12)
+    with pytest.raises(NotStabilizingError, match=r"spectral radius of A - B K \(model\) is 2 "):
+        value_iteration(system, cost)
+    # from data (A unknown): the closed loop is estimated from the last batch. With tol 1e-6 the
+    # iterates settle before roundoff in P_11 (growing 4x per step) moves them: the same
+    # non-stabilizing fixed point, and the estimate finds the same radius
+    data = value_iteration(system, cost, method="data", rng=0, tol=1e-6, throw=False)
+    assert data.status is Status.NOT_STABILIZING, data.message
+    np.testing.assert_allclose(data.stats["spectral_radius"], 2.0, rtol=1e-9)
+    with pytest.raises(NotStabilizingError, match=r"of A_hat - B K.* is 2 \(>= 1\)"):
+        value_iteration(system, cost, method="data", rng=0, tol=1e-6)
+
+
+def test_the_stabilizing_dare_gain_passes_the_closed_loop_check(undetectable):
+    system, cost = undetectable
+    P = sla.solve_discrete_are(A_UND, B_UND, Q_UND, np.eye(1))
+    K = np.linalg.solve(np.eye(1) + B_UND.T @ P @ B_UND, B_UND.T @ P @ A_UND)
+    rho = float(np.max(np.abs(np.linalg.eigvals(A_UND - B_UND @ K))))
+    assert rho < 1.0
+    data = collect_transitions(system, K, 6, np.random.default_rng(0))
+    M, _ = closed_loop_estimate(data, K, B_UND)
+    np.testing.assert_allclose(M, A_UND - B_UND @ K, atol=1e-12)
+    for method in ("model", "data"):
+        res = policy_iteration(system, cost, K, method=method, rng=1)
+        assert res.status is Status.SUCCESS, res.message
+        np.testing.assert_allclose(res.K, K, atol=1e-8)
+        np.testing.assert_allclose(res.stats["spectral_radius"], rho, atol=1e-9)
+    # VI from data with the default tol: roundoff lifts P_11 off the non-stabilizing fixed point
+    # and VI ends at the stabilizing solution; SUCCESS comes with a stabilizing gain only
+    vi = value_iteration(system, cost, method="data", rng=0)
+    assert vi.status is Status.SUCCESS and vi.stats["spectral_radius"] < 1.0
+    np.testing.assert_allclose(vi.K, K, atol=1e-8)
+
+
+def test_throw_false_returns_each_failure_with_its_last_iterate(ex1):
+    system, cost = ex1
+    bad_K0 = np.array([[0.5, 1.4]])  # |eig(A - B K0)| = 2.83
+    res = policy_iteration(system, cost, bad_K0, throw=False)
+    assert res.status is Status.NOT_STABILIZING and "spectral radius of A - B K0" in res.message
+    np.testing.assert_array_equal(res.K, bad_K0)
+    np.testing.assert_array_equal(res.P, np.zeros((2, 2)))
+    assert res.n_iter == 0 and res.P_history.shape == (0, 2, 2) and res.K_history.shape == (1, 1, 2)
+    res = policy_iteration(system, cost, bad_K0, method="data", rng=0, throw=False)
+    assert res.status is Status.NOT_STABILIZING and "negative eigenvalue" in res.message
+    res = q_learning(system, cost, K0_EX1, rng=0, exploration=Exploration(), throw=False)
+    assert res.status is Status.NOT_EXCITED and "rank 3 but there are 6 unknowns" in res.message
+    res = actor_critic(system, cost, K0_EX1, rng=0, samples_per_iter=2, max_period_chunks=1,
+                       throw=False)
+    assert res.status is Status.NOT_EXCITED and res.n_iter == 0
+    res = value_iteration(system, cost, method="data", rng=0, divergence_bound=1e3,
+                          exploration=Exploration(reset_every=60), throw=False)
+    assert res.status is Status.DIVERGED and "divergence_bound" in res.message
+    unstabilizable = DiscreteLinearSystem([[1.5, 0.0], [0.0, 0.5]], [[0.0], [1.0]])
+    res = value_iteration(unstabilizable, cost, value_bound=1e8, throw=False)
+    assert res.status is Status.DIVERGED and res.n_iter > 10  # the iterates before the blow-up
+    assert np.max(np.abs(res.P)) <= 1e8 and res.K_history.shape == (res.n_iter + 1, 1, 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ConvergenceWarning)  # MAX_ITER is silent without throw
+        res = value_iteration(system, cost, max_iter=3, throw=False)
+    assert res.status is Status.MAX_ITER and res.n_iter == 3
+
+
+def test_keywords_options_and_int_seeds_are_the_same_run(ex1):
+    system, cost = ex1
+    a = policy_iteration(system, cost, K0_EX1, method="data", rng=np.random.default_rng(4),
+                         options=LQROptions(max_iter=4, samples_per_iter=5), throw=False)
+    b = policy_iteration(system, cost, K0_EX1, method="data", rng=4, max_iter=4,
+                         samples_per_iter=5, throw=False)
+    c = policy_iteration(system, cost, K0_EX1, method="data", rng=4, throw=False,
+                         options=LQROptions(max_iter=1), max_iter=4, samples_per_iter=5)
+    for other in (b, c):
+        np.testing.assert_array_equal(a.P_history, other.P_history)
+        assert other.options == a.options
+    with pytest.raises(InvalidParameterError, match="rng must be a numpy.random.Generator"):
+        q_learning(system, cost, K0_EX1, rng="0")
+    with pytest.raises(InvalidParameterError, match="LQROptions.max_iter must be >= 1"):
+        value_iteration(system, cost, max_iter=0)
+    with pytest.raises(InvalidParameterError, match="cost must be a QuadraticCost"):
+        value_iteration(system, TanhSaturatedCost(np.eye(2), [[1.0]], [1.0]))
+
+
+def test_stats_hold_the_diagnostics(ex1):
+    system, cost = ex1
+    res = policy_iteration(system, cost, K0_EX1, method="data", rng=2)
+    rho = float(np.max(np.abs(np.linalg.eigvals(A1 - B1 @ res.K))))
+    np.testing.assert_allclose(res.stats["spectral_radius"], rho, rtol=1e-9)  # estimated
+    assert res.stats["rel_change"] <= res.options.tol
+    for key in ("condition_value_step", "condition_improvement"):
+        c = res.stats[key]
+        assert c.shape == (res.n_iter,) and np.all(c >= 1.0) and np.all(np.isfinite(c))
+    q = q_learning(system, cost, K0_EX1, rng=2)
+    assert q.stats["condition_value_step"].shape == (q.n_iter,)
+    assert "[A_hat B_hat]" in q.stats["spectral_radius_of"]
+    model = value_iteration(system, cost)
+    assert model.stats["spectral_radius_of"] == "A - B K (model)"
+    assert "condition_value_step" not in model.stats
+
+
+def test_closed_loop_estimate_without_B_needs_probing(ex1):
+    system, _ = ex1
+    probed = collect_transitions(system, K0_EX1, 8, np.random.default_rng(0),
+                                 Exploration(probe_std=1.0))
+    M, cond = closed_loop_estimate(probed, K0_EX1)
+    np.testing.assert_allclose(M, A1 - B1 @ K0_EX1, atol=1e-12)
+    assert cond >= 1.0
+    on_policy = collect_transitions(system, K0_EX1, 8, np.random.default_rng(0))
+    with pytest.raises(InsufficientExcitationError, match="rank 2 but there are 3 unknowns"):
+        closed_loop_estimate(on_policy, K0_EX1)
+
+
+def test_result_policy_value_save_and_pickle(ex1, tmp_path):
+    system, cost = ex1
+    res = q_learning(system, cost, K0_EX1, rng=3)
+    x = np.random.default_rng(0).standard_normal((4, 3, 2))
+    u = res.policy(x, 7)
+    assert u.shape == (4, 3, 1)
+    np.testing.assert_array_equal(u, -(x @ res.K.T))
+    np.testing.assert_allclose(res.value(x), np.einsum("abi,ij,abj->ab", x, res.P, x))
+    traj = adpkit.simulate(system, res.policy, np.array([1.0, -1.0]), 30, cost)
+    assert np.max(np.abs(traj.states[-1])) < 1e-6
+    res.save(tmp_path / "q.npz")
+    for again in (adpkit.load(tmp_path / "q.npz"), pickle.loads(pickle.dumps(res))):
+        assert type(again) is type(res) and again.status is Status.SUCCESS
+        np.testing.assert_array_equal(again.H, res.H)
+        np.testing.assert_array_equal(again.stats["condition_value_step"],
+                                      res.stats["condition_value_step"])
+        assert again.options == res.options
+    with pytest.raises(ValueError, match=r"x must have shape \(\.\.\., 2\)"):
+        res.policy(np.ones(3))
