@@ -182,7 +182,7 @@ def test_ill_conditioned_problem_is_not_reported_as_success():
     # settle to tol: MAX_ITER, with the regressor's conditioning in stats
     res = policy_iteration(system, cost, K0, method="data", rng=0, throw=False)
     assert res.status is Status.MAX_ITER and not res.converged
-    assert res.stats["condition_value_step"].min() > 1e6  # example 1: about 1e2
+    assert res.stats["condition_value_step"].min() > 1e6  # example 1: 3 to 24
     # a stated cut-off refuses these data instead (the module's tolerance before the shared rule)
     with pytest.raises(InsufficientExcitationError, match="rank"):
         policy_iteration(system, cost, K0, method="data", rng=0, rank_rtol=1e-8)
