@@ -39,6 +39,8 @@ from adpkit.systems import (
     DiscreteLinearSystem,
     DiscreteTimeSystem,
     check_system,
+    discretize,
+    linearize,
 )
 
 __version__ = "0.1.0"
@@ -70,10 +72,12 @@ __all__ = [
     "__version__",
     "actor_critic",
     "check_system",
+    "discretize",
     "errors",
     "hdp",
     "hinf_policy_iteration",
     "linear_policy",
+    "linearize",
     "load",
     "oracles",
     "policy_iteration",

@@ -17,7 +17,7 @@ import numpy as np
 
 from adpkit.errors import NotAvailableError, missing_dependency
 
-__all__ = ["require_casadi", "trace"]
+__all__ = ["check_grid", "require_casadi", "trace"]
 
 
 def require_casadi() -> Any:
@@ -33,25 +33,47 @@ def _symbol_array(x: Any) -> np.ndarray:
     return np.array([x[i] for i in range(int(x.numel()))], dtype=object)
 
 
+def check_grid(n: int, n_points: int = 5) -> np.ndarray:
+    """The deterministic check points of :func:`trace`: a Weyl (Kronecker) sequence in [-1, 1]^n.
+
+    Point j, coordinate i: 2 frac((j + 1) sqrt(p_i)) - 1 with p_i the i-th prime (p_0 = 2), so
+    the points are spread over the box, differ in every coordinate, and need no seed.
+    """
+    primes: list[int] = []
+    c = 2
+    while len(primes) < n:
+        if all(c % p for p in primes):
+            primes.append(c)
+        c += 1
+    alpha = np.sqrt(np.asarray(primes, dtype=float))
+    j = np.arange(1, n_points + 1, dtype=float)[:, None]
+    return 2.0 * np.mod(j * alpha[None, :], 1.0) - 1.0
+
+
 def trace(
     fun: Callable[[Any], Any],
     x: Any,
     *,
     check_points: np.ndarray | None = None,
-    rng: np.random.Generator | None = None,
     what: str = "function",
 ) -> Any:
     """``fun(x)`` as a CasADi SX expression (shape of ``fun``'s output, flattened column-major
     for matrices as CasADi does), for ``x`` an ``SX.sym`` column.
 
-    The result is checked against ``fun`` on float inputs at ``check_points`` (default: 5
-    points uniform in [-1, 1]^n drawn from ``rng``, default ``default_rng(0)``: a fixed check
-    set, not a random result) to 1e-9 relative.
+    ``fun`` is batched over leading axes, (..., n) -> (..., *p), as all adpkit code is: it is
+    evaluated on a (1, n) object array of the scalars of ``x`` and the batch axis dropped.
+
+    The result is checked against ``fun`` on float inputs at ``check_points`` (default:
+    :func:`check_grid`, 5 deterministic points in [-1, 1]^n) to 1e-9 relative.
     """
     ca = require_casadi()
     n = int(x.numel())
     try:
-        out = np.asarray(fun(_symbol_array(x)), dtype=object)
+        # evaluated on a batch of one, (1, n): batched code then indexes arrays, never scalars
+        out = np.asarray(fun(_symbol_array(x)[None, :]), dtype=object)
+        if out.ndim == 0 or out.shape[0] != 1:
+            raise TypeError(f"a batched function must keep the leading axis, got {out.shape}")
+        out = out[0]
         expr = ca.SX(out.shape[0] if out.ndim else 1, out.shape[1] if out.ndim == 2 else 1)
         if out.ndim > 2:
             raise TypeError(f"output of rank {out.ndim}")
@@ -66,8 +88,7 @@ def trace(
             f"cannot trace {what} into CasADi ({type(exc).__name__}: {exc}); write it with "
             "numpy operators and ufuncs only (no float conversion, no value branches)"
         ) from exc
-    gen = np.random.default_rng(0) if rng is None else rng
-    pts = gen.uniform(-1.0, 1.0, size=(5, n)) if check_points is None else check_points
+    pts = check_grid(n) if check_points is None else check_points
     F = ca.Function("traced", [x], [expr])
     for p in np.atleast_2d(pts):
         ref = np.asarray(fun(np.asarray(p, dtype=float)), dtype=float)

@@ -14,11 +14,15 @@ import numpy as np
 
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_last_axis, check_positive
-from adpkit.errors import DivergenceError, InvalidParameterError
+from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
 from adpkit.systems.base import ContinuousTimeSystem, DiscreteTimeSystem
 
 Policy = Callable[[FloatArray, int], FloatArray]
-"""A feedback law u = policy(x, k) for x of shape (..., n) returning (..., m)."""
+"""A feedback law u = policy(x, k) for x of shape (..., n) returning (..., m).
+
+``k`` is the sample index (DT) or the time (CT), passed positionally, so a bound method
+``Solution.policy(x, t=None)`` is a Policy as it is. An output of another shape raises
+:class:`~adpkit.errors.ShapeError` naming it (one that broadcasts to (..., m) is accepted)."""
 
 
 @dataclass(frozen=True)
@@ -84,8 +88,7 @@ def simulate(
     U = np.empty((T,) + x.shape[:-1] + (system.n_inputs,))
     X[0] = x
     for k in range(T):
-        u = np.asarray(policy(X[k], k), dtype=float)
-        U[k] = np.broadcast_to(u, U[k].shape)
+        U[k] = _policy_output(policy(X[k], k), U[k].shape, X[k].shape)
         X[k + 1] = system.step(X[k], U[k])
         _check_bounded(X[k + 1], divergence_bound, k + 1)
     r = None if cost is None else np.asarray(cost.stage(X[:-1], U))  # type: ignore[attr-defined]
@@ -119,8 +122,10 @@ def simulate_ct(
     check_positive("t_final - t0", float(t_final) - float(t0))
     shape = x0.shape
 
+    u_shape = shape[:-1] + (system.n_inputs,)
+
     def u_of(x: FloatArray, t: float) -> FloatArray:
-        return np.asarray(policy(x, t), dtype=float)
+        return _policy_output(policy(x, t), u_shape, shape)
 
     def rhs(t: float, z: FloatArray) -> FloatArray:
         x = z[: x0.size].reshape(shape)
@@ -149,6 +154,26 @@ def simulate_ct(
     Jt = sol.y[x0.size :].T.reshape((len(t_eval),) + shape[:-1])
     r = None if cost is None else cost.stage(X, U)  # type: ignore[attr-defined]
     return Trajectory(t_eval, X, U, r, None if cost is None else Jt[-1])
+
+
+def _policy_output(u: object, want: tuple[int, ...], x_shape: tuple[int, ...]) -> FloatArray:
+    """The policy's output as a float array of shape ``want`` (..., m), or a ShapeError.
+
+    An output that broadcasts to (..., m) is accepted (a constant (m,) input for a batch).
+    """
+    try:
+        arr = np.asarray(u, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(
+            f"the policy must return a numeric array of shape {want}, got {type(u).__name__}"
+        ) from exc
+    try:
+        return np.broadcast_to(arr, want)
+    except ValueError:
+        raise ShapeError(
+            f"the policy returned shape {arr.shape} for x of shape {x_shape}; expected "
+            f"{want} (..., n_inputs)"
+        ) from None
 
 
 def _check_bounded(x: FloatArray, bound: float, k: int) -> None:

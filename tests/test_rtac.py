@@ -46,15 +46,21 @@ def test_linearization(rng):
     np.testing.assert_allclose(E, rtac.k(x0)[0], atol=1e-15)
 
 
-def test_casadi_rhs_equals_numpy(rng):
+def test_traced_rhs_equals_direct_solve(rng):
+    """The numpy f, g, k traced into CasADi (no hand-written copy) solve the same equations."""
     ca = pytest.importorskip("casadi", reason="casadi (the 'bench' extra) is not installed")
+    from adpkit._casadi import trace
+
     rtac = RTAC()
-    x, u, d = ca.SX.sym("x", 4), ca.SX.sym("u", 1), ca.SX.sym("d", 1)
-    F = ca.Function("F", [x, u, d], [rtac.casadi_rhs(x, u, d)])
+    z = ca.SX.sym("z", 6)
+    expr = trace(lambda v: rtac.xdot(v[..., :4], v[..., 4:5], v[..., 5:6]), z)
+    F = ca.Function("F", [z], [expr])
     for _ in range(20):
-        xv, uv, dv = rng.uniform(-3, 3, 4), rng.uniform(-2, 2, 1), rng.uniform(-5, 5, 1)
+        xv, uv, dv = rng.uniform(-3, 3, 4), rng.uniform(-2, 2), rng.uniform(-5, 5)
+        acc = direct_accelerations(xv, uv, dv, rtac.eps)
         np.testing.assert_allclose(
-            np.asarray(F(xv, uv, dv)).ravel(), rtac.xdot(xv, uv, dv), atol=1e-12
+            np.asarray(F(np.r_[xv, uv, dv])).ravel(), [xv[1], acc[0], xv[3], acc[1]],
+            rtol=0, atol=1e-12,
         )
 
 

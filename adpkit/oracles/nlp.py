@@ -22,18 +22,22 @@ Transcriptions (``method``):
 The cost reported is the NLP objective, an upper-bound-like approximation of the CT optimum whose
 discretisation error vanishes as N grows (O(h^2) for the shooting zero-order hold in the LQ test).
 
-How the dynamics reach CasADi: IPOPT needs f and g as symbolic expressions, and the numpy
-``system.f`` / ``system.g`` of adpkit are not traceable by CasADi (they call ``np.asarray``). The
-right-hand side is taken, in this order, from
+How the dynamics reach CasADi: the user writes f and g once, in numpy. The right-hand side
+f(x) + g(x) u is taken, in this order, from
 
-1. ``casadi_rhs=callable(x, u) -> xdot``: x and u are CasADi column vectors (n, 1) and (m, 1); use
-   ``casadi`` functions (``ca.sin``, ``ca.vertcat``, ...) and return an (n, 1) expression. Example,
-   the chained system xdot = [u1, u2, x1 u2]:
-   ``lambda x, u: ca.vertcat(u[0], u[1], x[0] * u[1])``;
-2. ``ContinuousLinearSystem``: built automatically as A x + B u;
-3. a ``system.casadi_rhs(x, u)`` method, if the system class defines one (the RTAC does).
-
-Otherwise an :class:`InvalidParameterError` says how to supply one.
+1. ``casadi_rhs=callable(x, u) -> xdot``, if given: x and u are CasADi column vectors (n, 1)
+   and (m, 1); return an (n, 1) expression (optional: for dynamics the tracer cannot read);
+2. ``ContinuousLinearSystem``: A x + B u directly;
+3. tracing: ``system.xdot(x, u)`` is evaluated on object arrays of CasADi ``SX`` scalars by
+   :func:`adpkit._casadi.trace`, which compares the expression with the numpy code at
+   deterministic check points and refuses a mismatch. Numpy code written with operators and
+   ufuncs traces (write ``adpkit.systems.base.as_state(x)``, not ``np.asarray(x, dtype=float)``);
+4. otherwise (code that converts to float or branches on values): a ``casadi.Callback`` that
+   evaluates the numpy ``system.xdot`` and gives IPOPT its Jacobian from
+   ``system.dynamics_jacobian`` (analytic, else the complex step, else central differences:
+   see :mod:`adpkit.systems.base`). The NLP is then built with MX symbols and IPOPT uses a
+   limited-memory (L-BFGS) Hessian, as a callback has no second derivatives;
+   ``NLPResult.rhs_source`` says which one was used.
 
 CasADi is in the ``bench`` extra; it is imported lazily and its absence raises
 :class:`MissingDependencyError` naming the extra.
@@ -52,6 +56,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from adpkit._casadi import require_casadi, trace
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, as_symmetric, check_option, check_positive, check_psd
 from adpkit.costs.quadratic import QuadraticCost
@@ -59,9 +64,10 @@ from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import (
     ConvergenceWarning,
     InvalidParameterError,
+    NotAvailableError,
     ShapeError,
-    missing_dependency,
 )
+from adpkit.systems.base import ContinuousTimeSystem
 from adpkit.systems.linear import ContinuousLinearSystem
 
 Method = Literal["multiple_shooting", "collocation"]
@@ -77,11 +83,7 @@ ACCEPTED_STATUSES = (
 
 
 def _casadi() -> Any:
-    try:
-        import casadi
-    except ImportError as exc:
-        raise missing_dependency("casadi", "bench") from exc
-    return casadi
+    return require_casadi()
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,9 @@ class NLPResult:
         IPOPT iteration count.
     method : str
         The transcription used.
+    rhs_source : str
+        Where the dynamics came from: ``"casadi_rhs"``, ``"linear"``, ``"traced"`` (the numpy
+        f and g traced into SX) or ``"callback"`` (numpy callback, L-BFGS Hessian).
     """
 
     cost: float
@@ -127,6 +132,7 @@ class NLPResult:
     status: str
     iterations: int
     method: str
+    rhs_source: str = "traced"
 
     def input_at(self, t: ArrayLike) -> FloatArray:
         """Open-loop input at times ``t`` (...,) -> (..., m).
@@ -142,27 +148,116 @@ class NLPResult:
         return self.inputs[idx]
 
 
-def _rhs_function(ca: Any, system: Any, casadi_rhs: Callable[..., Any] | None) -> Any:
+def _rhs_function(
+    ca: Any, system: Any, casadi_rhs: Callable[..., Any] | None
+) -> tuple[Any, str, Any]:
+    """(casadi.Function rhs(x, u), its source, the callback to keep alive or None)."""
     n, m = int(system.n_states), int(system.n_inputs)
     x = ca.SX.sym("x", n)
     u = ca.SX.sym("u", m)
     if casadi_rhs is not None:
-        xdot = casadi_rhs(x, u)
+        xdot, source = casadi_rhs(x, u), "casadi_rhs"
     elif isinstance(system, ContinuousLinearSystem):
-        xdot = ca.mtimes(ca.DM(system.A), x) + ca.mtimes(ca.DM(system.B), u)
-    elif callable(getattr(system, "casadi_rhs", None)):
-        xdot = system.casadi_rhs(x, u)
-    else:
+        xdot, source = ca.mtimes(ca.DM(system.A), x) + ca.mtimes(ca.DM(system.B), u), "linear"
+    elif not isinstance(system, ContinuousTimeSystem):
         raise InvalidParameterError(
-            f"cannot build a CasADi right-hand side for {type(system).__name__}: its numpy f/g "
-            "are not traceable by CasADi. Pass casadi_rhs=lambda x, u: <casadi expression of "
-            "f(x) + g(x) u> (x: (n, 1), u: (m, 1) CasADi symbols), or give the system class a "
-            "casadi_rhs(x, u) method"
+            f"system must be a ContinuousTimeSystem (numpy f and g), got "
+            f"{type(system).__name__}; or pass casadi_rhs=lambda x, u: <casadi expression of "
+            "f(x) + g(x) u> (x: (n, 1), u: (m, 1) CasADi symbols)"
         )
+    else:
+        z = ca.SX.sym("z", n + m)
+        try:
+            expr = trace(_StackedXdot(system), z, what=f"{type(system).__name__}.xdot")
+        except NotAvailableError:
+            callback = _NumpyRhs(system)
+            return callback, "callback", callback
+        xdot = ca.substitute(ca.vec(expr), z, ca.vertcat(x, u))
+        source = "traced"
     xdot = ca.vec(ca.SX(xdot)) if not isinstance(xdot, ca.SX) else ca.vec(xdot)
     if xdot.shape != (n, 1):
         raise ShapeError(f"casadi_rhs must return an ({n}, 1) expression, got {xdot.shape}")
-    return ca.Function("rhs", [x, u], [xdot])
+    return ca.Function("rhs", [x, u], [xdot]), source, None
+
+
+class _StackedXdot:
+    """z = [x; u] -> system.xdot(x, u): the one-argument form that :func:`trace` reads."""
+
+    def __init__(self, system: Any) -> None:
+        self.system = system
+        self.n = int(system.n_states)
+
+    def __call__(self, z: Any) -> Any:
+        return self.system.xdot(z[..., : self.n], z[..., self.n :])
+
+
+def _numpy_rhs_class(ca: Any) -> type:
+    """The casadi.Callback classes (built lazily: casadi is optional)."""
+
+    class NumpyRhs(ca.Callback):  # type: ignore[misc, name-defined]
+        """xdot = system.xdot(x, u) evaluated in numpy; Jacobian from dynamics_jacobian."""
+
+        def __init__(self, system: Any) -> None:
+            ca.Callback.__init__(self)
+            self.system = system
+            self.n, self.m = int(system.n_states), int(system.n_inputs)
+            self._jac: Any = None
+            self.construct("numpy_rhs", {"enable_fd": False})
+
+        def get_n_in(self) -> int:
+            return 2
+
+        def get_n_out(self) -> int:
+            return 1
+
+        def get_sparsity_in(self, i: int) -> Any:
+            return ca.Sparsity.dense(self.n if i == 0 else self.m, 1)
+
+        def get_sparsity_out(self, i: int) -> Any:
+            return ca.Sparsity.dense(self.n, 1)
+
+        def eval(self, arg: Any) -> Any:
+            x, u = arg[0].full().ravel(), arg[1].full().ravel()
+            return [ca.DM(np.asarray(self.system.xdot(x, u), dtype=float))]
+
+        def has_jacobian(self) -> bool:
+            return True
+
+        def get_jacobian(self, name: str, inames: Any, onames: Any, opts: Any) -> Any:
+            self._jac = NumpyRhsJacobian(self.system, name, opts)
+            return self._jac
+
+    class NumpyRhsJacobian(ca.Callback):  # type: ignore[misc, name-defined]
+        """(x, u, xdot) -> (dxdot/dx, dxdot/du) from system.dynamics_jacobian."""
+
+        def __init__(self, system: Any, name: str, opts: Any) -> None:
+            ca.Callback.__init__(self)
+            self.system = system
+            self.n, self.m = int(system.n_states), int(system.n_inputs)
+            self.construct(name, dict(opts))
+
+        def get_n_in(self) -> int:
+            return 3
+
+        def get_n_out(self) -> int:
+            return 2
+
+        def get_sparsity_in(self, i: int) -> Any:
+            return ca.Sparsity.dense((self.n, self.m, self.n)[i], 1)
+
+        def get_sparsity_out(self, i: int) -> Any:
+            return ca.Sparsity.dense(self.n, self.n if i == 0 else self.m)
+
+        def eval(self, arg: Any) -> Any:
+            x, u = arg[0].full().ravel(), arg[1].full().ravel()
+            A, B = self.system.dynamics_jacobian(x, u)
+            return [ca.DM(np.asarray(A, dtype=float)), ca.DM(np.asarray(B, dtype=float))]
+
+    return NumpyRhs
+
+
+def _NumpyRhs(system: Any) -> Any:  # noqa: N802 (a class factory)
+    return _numpy_rhs_class(_casadi())(system)
 
 
 def _running_cost_function(ca: Any, cost: Any, n: int, m: int) -> Any:
@@ -224,9 +319,10 @@ def solve_ocp_nlp(
 
     Parameters
     ----------
-    system : continuous-time control-affine system with ``n_states``, ``n_inputs``; its dynamics
-        are taken from ``casadi_rhs``, from A, B (ContinuousLinearSystem) or from
-        ``system.casadi_rhs`` (see the module docstring).
+    system : ContinuousTimeSystem
+        Any CT system written in numpy; its dynamics come from ``casadi_rhs`` if given, from
+        A, B (ContinuousLinearSystem), by tracing ``system.xdot``, or through a numpy callback
+        (see the module docstring). No CasADi code is needed.
     cost : QuadraticCost or TanhSaturatedCost
         Running cost Q(x) + W(u); for the tanh cost the bounds become box constraints
         |u_i| <= a_i (W is finite on the closed box, its gradient blows up at the bounds).
@@ -234,7 +330,7 @@ def solve_ocp_nlp(
     t_final : horizon tf > 0 (t0 = 0).
     terminal_weight : (n, n) PSD S for phi(x) = x^T S x; default none (phi = 0).
     terminal_cost : callable(x) -> CasADi scalar, alternative to ``terminal_weight``.
-    casadi_rhs : callable(x, u) -> (n, 1) CasADi expression of f(x) + g(x) u.
+    casadi_rhs : callable(x, u) -> (n, 1) CasADi expression of f(x) + g(x) u, optional.
     n_intervals : number N of mesh intervals.
     method : "collocation" (Radau, default) or "multiple_shooting" (RK4, zero-order hold).
     degree : collocation degree d (collocation only).
@@ -272,7 +368,9 @@ def solve_ocp_nlp(
         )
 
     t_build = time.perf_counter()
-    F_rhs = _rhs_function(ca, system, casadi_rhs)
+    F_rhs, rhs_source, callback = _rhs_function(ca, system, casadi_rhs)
+    # a numpy callback needs MX symbols; traced or given expressions stay in SX
+    Sym = ca.MX if callback is not None else ca.SX
     F_L = _running_cost_function(ca, cost, n, m)
     F_phi = _terminal_function(ca, n, terminal_weight, terminal_cost)
     h = tf / N
@@ -284,13 +382,13 @@ def solve_ocp_nlp(
     n_u = N if method == "multiple_shooting" else N * degree
     Xg, Ug = _initial_guess(x0, warm_start, method, N, n_u, m, u_hi)
 
-    X = [ca.SX.sym(f"X{k}", n) for k in range(N + 1)]
+    X = [Sym.sym(f"X{k}", n) for k in range(N + 1)]
     w: list[Any] = []
     w0: list[float] = []
     lbw: list[float] = []
     ubw: list[float] = []
     g: list[Any] = []
-    J_run = ca.SX(0.0)
+    J_run = Sym(0.0)
 
     def add_var(v: Any, lo: FloatArray, hi: FloatArray, guess: FloatArray) -> None:
         w.append(v)
@@ -303,9 +401,9 @@ def solve_ocp_nlp(
     U_syms: list[Any] = []
     if method == "multiple_shooting":
         # RK4 on the augmented state [x; q], qdot = Q(x) + W(u), input held over the interval
-        xs, us = ca.SX.sym("xs", n), ca.SX.sym("us", m)
+        xs, us = Sym.sym("xs", n), Sym.sym("us", m)
         dt = h / rk4_substeps
-        xk, qk = xs, ca.SX(0.0)
+        xk, qk = xs, Sym(0.0)
         for _ in range(rk4_substeps):
             k1, l1 = F_rhs(xk, us), F_L(xk, us)
             k2, l2 = F_rhs(xk + dt / 2 * k1, us), F_L(xk + dt / 2 * k1, us)
@@ -315,7 +413,7 @@ def solve_ocp_nlp(
             qk = qk + dt / 6 * (l1 + 2 * l2 + 2 * l3 + l4)
         F_step = ca.Function("F", [xs, us], [xk, qk])
         for k in range(N):
-            Uk = ca.SX.sym(f"U{k}", m)
+            Uk = Sym.sym(f"U{k}", m)
             U_syms.append(Uk)
             add_var(Uk, -u_hi, u_hi, Ug[k])
             add_var(X[k + 1], -free, free, Xg[k + 1])
@@ -339,8 +437,8 @@ def solve_ocp_nlp(
             C[j] = [dp(tau[r]) for r in range(degree + 1)]
             Bq[j] = np.polyint(p)(1.0)
         for k in range(N):
-            Xc = [ca.SX.sym(f"X{k}_{j}", n) for j in range(1, degree + 1)]
-            Uc = [ca.SX.sym(f"U{k}_{j}", m) for j in range(1, degree + 1)]
+            Xc = [Sym.sym(f"X{k}_{j}", n) for j in range(1, degree + 1)]
+            Uc = [Sym.sym(f"U{k}_{j}", m) for j in range(1, degree + 1)]
             Xall = [X[k], *Xc]
             for j in range(degree):
                 # collocation states: guessed by the interval's end state
@@ -367,6 +465,8 @@ def solve_ocp_nlp(
         "ipopt.bound_relax_factor": 0.0,
         "ipopt.sb": "yes",
     }
+    if callback is not None:
+        opts["ipopt.hessian_approximation"] = "limited-memory"
     solver = ca.nlpsol("ocp", "ipopt", nlp, opts)
     F_parts = ca.Function("parts", [wv], [J_run, J_phi, ca.horzcat(*X).T, ca.horzcat(*U_syms).T])
     build_time = time.perf_counter() - t_build
@@ -398,6 +498,7 @@ def solve_ocp_nlp(
         status=status,
         iterations=int(stats.get("iter_count", -1)),
         method=method,
+        rhs_source=rhs_source,
     )
 
 

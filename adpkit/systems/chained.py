@@ -10,12 +10,11 @@ Reference: Cheng, Lewis & Abu-Khalaf, Automatica 43(3):482-490, 2007.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from adpkit._typing import FloatArray
-from adpkit.systems.base import ContinuousTimeSystem
+from adpkit.systems.base import ContinuousTimeSystem, as_state, zeros_like_state
 
 
 @dataclass(frozen=True)
@@ -31,11 +30,12 @@ class ChainedSystem(ContinuousTimeSystem):
     n_inputs: int = 2
 
     def f(self, x: FloatArray) -> FloatArray:
-        return np.zeros_like(np.asarray(x, dtype=float))
+        x = as_state(x)
+        return zeros_like_state(x, (3,))
 
     def g(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
-        G = np.zeros(x.shape[:-1] + (3, 2))
+        x = as_state(x)
+        G = zeros_like_state(x, (3, 2))
         G[..., 0, 0] = 1.0
         G[..., 1, 1] = 1.0
         G[..., 2, 1] = x[..., 0]
@@ -44,9 +44,3 @@ class ChainedSystem(ContinuousTimeSystem):
     def f_jacobian(self, x: FloatArray) -> FloatArray:
         x = np.asarray(x, dtype=float)
         return np.zeros(x.shape[:-1] + (3, 3))
-
-    def casadi_rhs(self, x: Any, u: Any) -> Any:
-        """CasADi expression of f + g u for the NLP oracle."""
-        import casadi as ca
-
-        return ca.vertcat(u[0], u[1], x[0] * u[1])

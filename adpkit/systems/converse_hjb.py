@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from adpkit._typing import FloatArray
-from adpkit.systems.base import ContinuousTimeSystem
+from adpkit.systems.base import ContinuousTimeSystem, as_state, zeros_like_state
 
 OPTIMAL_WEIGHTS = np.array([0.5, 0.0, 1.0])
 """V* in the quadratic basis [x1^2, x1 x2, x2^2] (QuadraticBasis(2), order "lex")."""
@@ -38,14 +38,14 @@ class ConverseHJBSystem(ContinuousTimeSystem):
     n_inputs: int = 1
 
     def f(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         x1, x2 = x[..., 0], x[..., 1]
         h = 1.0 - (np.cos(2 * x1) + 2.0) ** 2
         return np.stack([-x1 + x2, -0.5 * x1 - 0.5 * x2 * h], axis=-1)
 
     def g(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
-        out = np.zeros(x.shape[:-1] + (2, 1))
+        x = as_state(x)
+        out = zeros_like_state(x, (2, 1))
         out[..., 1, 0] = np.cos(2 * x[..., 0]) + 2.0
         return out
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from adpkit._typing import FloatArray
-from adpkit.systems.base import DiscreteTimeSystem
+from adpkit.systems.base import DiscreteTimeSystem, as_state
 from adpkit.systems.linear import DiscreteLinearSystem
 
 
@@ -47,12 +47,12 @@ class DierksOfflineNonlinear(DiscreteTimeSystem):
     n_inputs: int = 1
 
     def f(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         x1, x2 = x[..., 0], x[..., 1]
         return np.stack([-np.sin(0.5 * x2), -np.cos(1.4 * x2) * np.sin(0.9 * x1)], axis=-1)
 
     def g(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         return np.broadcast_to(np.array([[0.0], [1.0]]), x.shape[:-1] + (2, 1))
 
     def f_jacobian(self, x: FloatArray) -> FloatArray:
@@ -78,12 +78,12 @@ class DierksOnlineNonlinear(DiscreteTimeSystem):
     n_inputs: int = 1
 
     def f(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         x1, x2 = x[..., 0], x[..., 1]
         return np.stack([x1 * x2, x1**2 + 1.8 * x2], axis=-1)
 
     def g(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         return np.broadcast_to(np.array([[0.0], [-1.0]]), x.shape[:-1] + (2, 1))
 
     def f_jacobian(self, x: FloatArray) -> FloatArray:
@@ -112,7 +112,7 @@ class DierksTrackingSystem(DiscreteTimeSystem):
         return DierksOfflineNonlinear().f(x)
 
     def g(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         return np.broadcast_to(np.eye(2), x.shape[:-1] + (2, 2))
 
     def f_jacobian(self, x: FloatArray) -> FloatArray:

@@ -10,7 +10,7 @@ import numpy as np
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_matrix, as_square
 from adpkit.errors import InvalidParameterError, missing_dependency
-from adpkit.systems.base import ContinuousTimeSystem, DiscreteTimeSystem
+from adpkit.systems.base import ContinuousTimeSystem, DiscreteTimeSystem, as_state
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,21 +38,25 @@ class _LinearMixin:
             object.__setattr__(self, "n_disturbances", 0)
 
     def f(self, x: FloatArray) -> FloatArray:
-        return np.asarray(x, dtype=float) @ self.A.T
+        return as_state(x) @ self.A.T
 
     def g(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         return np.broadcast_to(self.B, x.shape[:-1] + self.B.shape)
 
     def k(self, x: FloatArray) -> FloatArray:
         if self.E is None:
             raise NotImplementedError("this linear system has no disturbance matrix E")
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         return np.broadcast_to(self.E, x.shape[:-1] + self.E.shape)
 
     def f_jacobian(self, x: FloatArray) -> FloatArray:
         x = np.asarray(x, dtype=float)
         return np.broadcast_to(self.A, x.shape[:-1] + self.A.shape)
+
+    def g_jacobian(self, x: FloatArray) -> FloatArray:
+        x = np.asarray(x, dtype=float)
+        return np.zeros(x.shape[:-1] + self.B.shape + (self.A.shape[0],))
 
     @classmethod
     def from_statespace(cls, sys: Any) -> Any:

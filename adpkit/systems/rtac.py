@@ -21,13 +21,12 @@ linearization is the LQ reference (S1-08). Reference: Int. J. Robust Nonlinear C
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from adpkit._typing import FloatArray
-from adpkit.errors import InvalidParameterError, missing_dependency
-from adpkit.systems.base import ContinuousTimeSystem
+from adpkit.errors import InvalidParameterError
+from adpkit.systems.base import ContinuousTimeSystem, as_state
 
 
 @dataclass(frozen=True)
@@ -47,7 +46,7 @@ class RTAC(ContinuousTimeSystem):
         return 1.0 - self.eps**2 * np.cos(x[..., 2]) ** 2
 
     def f(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         e, D = self.eps, self._D(x)
         x1, x2, x3, x4 = np.moveaxis(x, -1, 0)
         s, c = np.sin(x3), np.cos(x3)
@@ -56,13 +55,13 @@ class RTAC(ContinuousTimeSystem):
         )
 
     def g(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         e, D = self.eps, self._D(x)
         z = np.zeros_like(D)
         return np.stack([z, -e * np.cos(x[..., 2]) / D, z, 1.0 / D], axis=-1)[..., None]
 
     def k(self, x: FloatArray) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_state(x)
         e, D = self.eps, self._D(x)
         z = np.zeros_like(D)
         return np.stack([z, 1.0 / D, z, -e * np.cos(x[..., 2]) / D], axis=-1)[..., None]
@@ -87,24 +86,6 @@ class RTAC(ContinuousTimeSystem):
         J[..., 3, 2] = dN4_3 / D - N4 * dD3 / D**2
         J[..., 3, 3] = -2 * e**2 * c * x4 * s / D
         return J
-
-    def casadi_rhs(self, x: Any, u: Any, d: Any = None) -> Any:
-        """f(x) + g(x) u (+ k(x) d) as a CasADi expression (for ``solve_ocp_nlp``).
-
-        x : (4, 1) and u, d : (1, 1) CasADi symbols (casadi is imported lazily).
-        """
-        try:
-            import casadi as ca
-        except ImportError as exc:
-            raise missing_dependency("casadi", "bench") from exc
-        e = self.eps
-        s, c = ca.sin(x[2]), ca.cos(x[2])
-        D = 1 - e**2 * c**2
-        w = 0 if d is None else d[0]
-        # (xi'', theta'') of the coupled equations, with the torque u and the force w
-        xi_dd = (-x[0] + e * x[3] ** 2 * s - e * c * u[0] + w) / D
-        th_dd = (e * c * (x[0] - e * x[3] ** 2 * s) + u[0] - e * c * w) / D
-        return ca.vertcat(x[1], xi_dd, x[3], th_dd)
 
     def linearization(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """(A, B, E) of the linearization at x = 0."""

@@ -133,7 +133,7 @@ def test_casadi_rhs_callable_and_terminal_cost(lq):
 
 
 def test_rtac_small_state_matches_linearization():
-    """Near x = 0 the nonlinear RTAC optimum (system.casadi_rhs) tends to the linearized LQ one."""
+    """Near x = 0 the nonlinear RTAC optimum (numpy f, g traced) tends to the linearized LQ one."""
     rtac = RTAC()
     Al, Bl, _ = rtac.linearization()
     Qr = np.diag([1.0, 0.1, 0.1, 0.1])
