@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import InvalidParameterError, MissingDependencyError, ShapeError
+from adpkit.systems.base import ContinuousTimeSystem
 from adpkit.systems.linear import ContinuousLinearSystem
 from adpkit.systems.rtac import RTAC
 
@@ -184,3 +185,70 @@ def test_missing_casadi_names_the_extra(lq, monkeypatch):
     monkeypatch.setitem(sys.modules, "casadi", None)
     with pytest.raises(MissingDependencyError, match="bench"):
         solve_ocp_nlp(system, cost, X0, TF)
+
+
+class VanDerPol(ContinuousTimeSystem):
+    """A user's CT plant in plain numpy, no CasADi code: xdot = [x2, mu (1 - x1^2) x2 - x1] + [0, 1] u.
+    """
+
+    n_states, n_inputs, mu = 2, 1, 1.0
+
+    def f(self, x):
+        x = np.asarray(x)
+        x1, x2 = x[..., 0], x[..., 1]
+        return np.stack([x2, self.mu * (1 - x1**2) * x2 - x1], axis=-1)
+
+    def g(self, x):
+        x = np.asarray(x)
+        return np.broadcast_to(np.array([[0.0], [1.0]]), x.shape[:-1] + (2, 1))
+
+
+class VanDerPolFloatCast(VanDerPol):
+    """The same plant written with a float cast: it cannot be traced (SX -> NaN)."""
+
+    def f(self, x):
+        return super().f(np.asarray(x, dtype=float))
+
+
+VDP_COST = QuadraticCost(np.eye(2), np.array([[1.0]]))
+VDP_X0 = np.array([1.0, -0.5])
+
+
+def test_user_van_der_pol_needs_no_casadi_code():
+    """The numpy f, g are traced; the NLP objective is the true cost of its own input."""
+    res = solve_ocp_nlp(VanDerPol(), VDP_COST, VDP_X0, 2.0, terminal_weight=np.eye(2),
+                        n_intervals=40, method="multiple_shooting", rk4_substeps=8)
+    assert res.success, res.status
+    assert res.rhs_source == "traced"
+    # re-simulate the zero-order-hold input on the numpy dynamics
+    h, x, J = 2.0 / 40, VDP_X0.copy(), 0.0
+    for k in range(40):
+        u = res.inputs[k]
+
+        def rhs(t, z, u=u):
+            return np.concatenate([VanDerPol().xdot(z[:2], u), [z[:2] @ z[:2] + u @ u]])
+
+        sol = solve_ivp(rhs, [0, h], np.append(x, 0.0), method="DOP853", rtol=1e-12, atol=1e-12)
+        x, J = sol.y[:2, -1], J + sol.y[2, -1]
+        # RK4 with h/8 = 6e-3 on a smooth field: local errors ~1e-10
+        np.testing.assert_allclose(x, res.states[k + 1], atol=1e-8)
+    np.testing.assert_allclose(res.cost, J + x @ x, rtol=1e-8)
+
+
+def test_untraceable_user_code_falls_back_to_a_numpy_callback():
+    traced = solve_ocp_nlp(VanDerPol(), VDP_COST, VDP_X0, 2.0, terminal_weight=np.eye(2),
+                           n_intervals=20)
+    cb = solve_ocp_nlp(VanDerPolFloatCast(), VDP_COST, VDP_X0, 2.0, terminal_weight=np.eye(2),
+                       n_intervals=20)
+    assert traced.rhs_source == "traced" and cb.rhs_source == "callback"
+    assert traced.success and cb.success
+    # one NLP, two evaluations of its dynamics: the optima agree to the IPOPT tolerance
+    np.testing.assert_allclose(cb.cost, traced.cost, rtol=1e-7)
+    np.testing.assert_allclose(cb.states, traced.states, atol=1e-5)
+
+
+def test_discrete_time_system_is_refused():
+    from adpkit.systems.jagannathan import online_example1
+
+    with pytest.raises(InvalidParameterError, match="ContinuousTimeSystem"):
+        solve_ocp_nlp(online_example1(), QuadraticCost(np.eye(2), R), X0, TF)
