@@ -249,3 +249,15 @@ def test_check_system_catches_wrong_shapes():
 
     with pytest.raises(ShapeError, match="g\\(x\\) must have shape"):
         check_system(BadG(), X_CHECK)
+
+
+def test_tracer_refuses_code_that_casts_to_float():
+    """np.asarray(x, dtype=float) turns CasADi symbols into NaN: the tracer checks and refuses."""
+    ca = pytest.importorskip("casadi", reason="casadi (the 'bench' extra) is not installed")
+    from adpkit._casadi import trace
+    from adpkit.errors import NotAvailableError
+
+    with pytest.raises(NotAvailableError, match="FloatCast.f"):
+        trace(FloatCast().f, ca.SX.sym("x", 2), what="FloatCast.f")
+    expr = trace(Pendulum().f, ca.SX.sym("x", 2))
+    assert expr.shape == (2, 1)

@@ -170,7 +170,7 @@ def _rhs_function(
         try:
             expr = trace(_StackedXdot(system), z, what=f"{type(system).__name__}.xdot")
         except NotAvailableError:
-            callback = _NumpyRhs(system)
+            callback = _numpy_rhs(system)
             return callback, "callback", callback
         xdot = ca.substitute(ca.vec(expr), z, ca.vertcat(x, u))
         source = "traced"
@@ -256,7 +256,8 @@ def _numpy_rhs_class(ca: Any) -> type:
     return NumpyRhs
 
 
-def _NumpyRhs(system: Any) -> Any:  # noqa: N802 (a class factory)
+def _numpy_rhs(system: Any) -> Any:
+    """A casadi.Callback xdot(x, u) evaluating the numpy ``system.xdot``, with its Jacobian."""
     return _numpy_rhs_class(_casadi())(system)
 
 

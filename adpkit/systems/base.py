@@ -112,27 +112,26 @@ class ControlAffineSystem(ABC):
         For F = f(x) + g(x) u:  dF/dx = df/dx + sum_j dg_{:, j}/dx u_j  (..., n, n) and
         dF/du = g(x)  (..., n, m), from :meth:`f_jacobian` and :meth:`g_jacobian`.
         """
-        x, u = self._check_xu(x, u)
-        A = self.f_jacobian(x) + np.einsum("...ijl,...j->...il", self.g_jacobian(x), u)
-        B = np.broadcast_to(self.g(x), x.shape[:-1] + (self.n_states, self.n_inputs))
+        xs, us = self._check_xu(x, u)
+        A = self.f_jacobian(xs) + np.einsum("...ijl,...j->...il", self.g_jacobian(xs), us)
+        B = np.broadcast_to(self.g(xs), xs.shape[:-1] + (self.n_states, self.n_inputs))
         return np.asarray(A, dtype=float), np.array(B, dtype=float)
 
     def rhs(self, x: ArrayLike, u: ArrayLike, d: ArrayLike | None = None) -> FloatArray:
         """f(x) + g(x) u (+ k(x) d), batched (float, complex and object arrays alike)."""
-        x, u = self._check_xu(x, u)
-        out = self.f(x) + np.einsum(_EINSUM_GU, self.g(x), u)
+        xs, us = self._check_xu(x, u)
+        out = self.f(xs) + np.einsum(_EINSUM_GU, self.g(xs), us)
         if d is not None:
-            d = as_state(d)
-            check_last_axis("d", d, self.n_disturbances)
-            out = out + np.einsum(_EINSUM_GU, self.k(x), d)
+            ds = as_state(d)
+            check_last_axis("d", ds, self.n_disturbances)
+            out = out + np.einsum(_EINSUM_GU, self.k(xs), ds)
         return out
 
-    def _check_xu(self, x: ArrayLike, u: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        x = as_state(x)
-        u = as_state(u)
-        check_last_axis("x", x, self.n_states)
-        check_last_axis("u", u, self.n_inputs)
-        return x, u
+    def _check_xu(self, x: ArrayLike, u: ArrayLike) -> tuple[Any, Any]:
+        xs, us = as_state(x), as_state(u)
+        check_last_axis("x", xs, self.n_states)
+        check_last_axis("u", us, self.n_inputs)
+        return xs, us
 
 
 class DiscreteTimeSystem(ControlAffineSystem):

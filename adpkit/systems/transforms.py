@@ -177,17 +177,17 @@ class DiscretizedSystem(DiscreteTimeSystem):
 
     def step(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
         """Phi_dt(x, u), batched: x (..., n), u (..., m) -> (..., n)."""
-        x, u = self._check_xu(x, u)
+        xs, us = self._check_xu(x, u)
         F, h = self.system.xdot, self.dt
         if self.method == "euler":
-            return x + h * F(x, u)
+            return xs + h * F(xs, us)
         if self.method == "rk4":
-            k1 = F(x, u)
-            k2 = F(x + h / 2 * k1, u)
-            k3 = F(x + h / 2 * k2, u)
-            k4 = F(x + h * k3, u)
-            return x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return self._flow(np.asarray(x, dtype=float), np.asarray(u, dtype=float), False)[0]
+            k1 = F(xs, us)
+            k2 = F(xs + h / 2 * k1, us)
+            k3 = F(xs + h / 2 * k2, us)
+            k4 = F(xs + h * k3, us)
+            return xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return self._flow(np.asarray(xs, dtype=float), np.asarray(us, dtype=float), False)[0]
 
     def rhs(self, x: ArrayLike, u: ArrayLike, d: ArrayLike | None = None) -> FloatArray:
         """The map Phi_dt(x, u) (= :meth:`step`); ``d`` must be None."""
@@ -212,23 +212,24 @@ class DiscretizedSystem(DiscreteTimeSystem):
 
     def dynamics_jacobian(self, x: ArrayLike, u: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """(dPhi_dt/dx (..., n, n), dPhi_dt/du (..., n, m)) at (x, u)."""
-        x, u = self._check_xu(x, u)
-        x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)
+        xs, us = self._check_xu(x, u)
+        xf, uf = np.asarray(xs, dtype=float), np.asarray(us, dtype=float)
         h, n = self.dt, self.n_states
-        jac = self.system.dynamics_jacobian
         if self.method == "euler":
-            A, B = jac(x, u)
+            A, B = self.system.dynamics_jacobian(xf, uf)
             return np.eye(n) + h * A, h * B
         if self.method == "rk4":
-            return self._rk4_jacobian(x, u)
-        _, Px, Pu = self._flow(x, u, True)
+            return self._rk4_jacobian(xf, uf)
+        _, Px, Pu = self._flow(xf, uf, True)
         return Px, Pu
 
     def _rk4_jacobian(self, x: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatArray]:
         F, jac, h, n = self.system.xdot, self.system.dynamics_jacobian, self.dt, self.n_states
         eye = np.broadcast_to(np.eye(n), x.shape[:-1] + (n, n))
         zero_u = np.zeros(x.shape[:-1] + (n, self.n_inputs))
-        ks, Kx, Ku = [], [], []
+        ks: list[FloatArray] = []
+        Kx: list[FloatArray] = []
+        Ku: list[FloatArray] = []
         for c in (0.0, 0.5, 0.5, 1.0):
             if ks:
                 xs = x + c * h * ks[-1]

@@ -188,7 +188,9 @@ def test_missing_casadi_names_the_extra(lq, monkeypatch):
 
 
 class VanDerPol(ContinuousTimeSystem):
-    """A user's CT plant in plain numpy, no CasADi code: xdot = [x2, mu (1 - x1^2) x2 - x1] + [0, 1] u.
+    """A user's CT plant in plain numpy, no CasADi code.
+
+    xdot = [x2, mu (1 - x1^2) x2 - x1] + [0, 1] u.
     """
 
     n_states, n_inputs, mu = 2, 1, 1.0
