@@ -132,7 +132,7 @@ class NLPResult:
     status: str
     iterations: int
     method: str
-    rhs_source: str = "traced"
+    rhs_source: str
 
     def input_at(self, t: ArrayLike) -> FloatArray:
         """Open-loop input at times ``t`` (...,) -> (..., m).
@@ -176,7 +176,8 @@ def _rhs_function(
         source = "traced"
     xdot = ca.vec(ca.SX(xdot)) if not isinstance(xdot, ca.SX) else ca.vec(xdot)
     if xdot.shape != (n, 1):
-        raise ShapeError(f"casadi_rhs must return an ({n}, 1) expression, got {xdot.shape}")
+        what = "casadi_rhs" if source == "casadi_rhs" else f"{type(system).__name__}.xdot"
+        raise ShapeError(f"{what} must return an ({n}, 1) expression, got {xdot.shape}")
     return ca.Function("rhs", [x, u], [xdot]), source, None
 
 
