@@ -81,6 +81,11 @@ class ConvergenceWarning(UserWarning):
     """An iterative method stopped before meeting its tolerance."""
 
 
+class DetectabilityWarning(UserWarning):
+    """(A, Q^{1/2}) is not detectable: the stabilizing Riccati solution is the optimum over
+    stabilizing feedbacks only."""
+
+
 def missing_dependency(package: str, extra: str) -> MissingDependencyError:
     """Build the error raised when optional ``package`` (pip extra ``extra``) is absent."""
     return MissingDependencyError(
