@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from adpkit._linalg import full_rank_pinv
 from adpkit.bases import PolynomialBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.mesh import grid_mesh
@@ -58,8 +59,8 @@ def loop_hdp(model, cost, critic, actor, X, max_iter, tol, u_bound):  # type: ig
     mdl = _Model(model)
     m = mdl.m
     opts = HDPOptions(max_iter=max_iter, tol=tol)
-    Phi_pinv, Sig = np.linalg.pinv(critic(X)), actor(X)
-    Sig_pinv = np.linalg.pinv(Sig)
+    Phi_pinv, Sig = full_rank_pinv(critic(X))[0], actor(X)
+    Sig_pinv = full_rank_pinv(Sig)[0]
     lo, hi = np.full(m, -u_bound), np.full(m, u_bound)
     W_V, W_A = np.zeros(critic.n_features), np.zeros((actor.n_features, m))
     for i in range(1, max_iter + 1):
@@ -122,31 +123,27 @@ def main() -> None:
 
 def gradient_actor_table(quick: bool) -> None:
     """actor='gradient' (eq. 19, actor_iter = 2000 inner steps, a fixed number of outer
-    iterations): Chebyshev-interpolated action error (default) vs exact evaluation."""
-    import warnings
-
-    from adpkit.errors import ConvergenceWarning
+    iterations, so MAX_ITER is expected: throw=False): Chebyshev-interpolated action error
+    (default) vs exact evaluation."""
     from adpkit.reproductions.dierks2009_offline_hdp_linear import Config, identify
     from adpkit.systems.jagannathan import offline_example1
 
     cost = QuadraticCost(np.eye(2), 1.0)
     critic, actor = PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5)
     ex1 = offline_example1()
-    ident, fit, *_ = identify(ex1, Config(n_epochs=40), np.random.default_rng(0))
+    _, fit, *_ = identify(ex1, Config(n_epochs=40), np.random.default_rng(0))
     outer = 3 if quick else 10
     print(f"\nactor='gradient', 15/12 bases, 21^2 mesh, actor_iter=2000, {outer} outer iterations")
     print("| model | interpolated s | exact s | speed-up | max|dW| |")
     print("|---|---|---|---|---|")
     for name, model in (("example 2, known", DierksOfflineNonlinear()),
-                        ("example 1, identified", ident.model(fit.state))):
+                        ("example 1, identified", fit.model())):
         t, res = {}, {}
         for fast in (True, False):
             t0 = time.perf_counter()
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                res[fast] = hdp(model, cost, critic, actor, grid(2, 21), actor="gradient",
-                                actor_iter=2000, actor_tol=1e-14, max_iter=outer,
-                                u_bounds=(-1.5, 1.5), actor_interpolation=fast)
+            res[fast] = hdp(model, cost, critic, actor, grid(2, 21), actor="gradient",
+                            actor_iter=2000, actor_tol=1e-14, max_iter=outer,
+                            u_bounds=(-1.5, 1.5), actor_interpolation=fast, throw=False)
             t[fast] = time.perf_counter() - t0
         d = max(np.max(np.abs(res[True].W_A - res[False].W_A)),
                 np.max(np.abs(res[True].W_V - res[False].W_V)))

@@ -32,6 +32,11 @@ class QuadraticCost(StateQuadraticCost):
         check_last_axis("u", u, self.n_inputs)
         return np.einsum("...i,ij,...j->...", u, self.R, u)
 
+    def input_cost_gradient(self, u: ArrayLike) -> FloatArray:
+        """dW/du = 2 R u (R symmetric), shape (..., m)."""
+        u = np.asarray(u, dtype=float)
+        return 2.0 * u @ self.R
+
     def greedy_control(self, g: ArrayLike, dVdx: ArrayLike) -> FloatArray:
         """u = -1/2 R^{-1} g^T dV/dx (CT HJB minimizer; DT with dV evaluated at x+).
 

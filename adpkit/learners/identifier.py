@@ -47,17 +47,28 @@ with a recorded batch; it is not the paper's method.
 
 The hidden layer is any :class:`~adpkit.bases.Basis` on n + m inputs (normally
 :class:`~adpkit.bases.SigmoidLayerBasis`), so sigma(z) and d sigma / d z come from the basis.
+
+Learner protocol (issue 8): :meth:`NNIdentifier.init` -> :class:`IdentifierState`, the pure
+:meth:`NNIdentifier.update` (state, (x_k, u_k, x_{k+1})) -> state, and
+:meth:`NNIdentifier.fit` (also named ``run``) over a recorded batch -> :class:`IdentifierFit`,
+an :class:`adpkit.Solution` with status SUCCESS, DIVERGED (an error beyond
+``divergence_bound`` or non-finite weights) or NOT_EXCITED (``method="lstsq"`` on a
+rank-deficient regressor). The identifier has no controller and no critic: ``policy`` and
+``value`` of its fit raise NotAvailableError. One identifier is one learner (its fixed random
+hidden layer is its own), so the laws are not batched over several identifiers.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
+from adpkit._linalg import as_generator, full_rank_lstsq
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, check_last_axis, check_option, check_positive
+from adpkit._validation import as_float_array, check_last_axis, check_option
 from adpkit.bases.base import Basis
 from adpkit.bases.neural import SigmoidLayerBasis
 from adpkit.errors import (
@@ -66,6 +77,38 @@ from adpkit.errors import (
     InvalidParameterError,
     ShapeError,
 )
+from adpkit.options import Options, option, resolve_options
+from adpkit.solution import Solution, Status, finish, status_of
+
+__all__ = ["IdentifiedModel", "IdentifierFit", "IdentifierOptions", "IdentifierState",
+           "NNIdentifier"]
+
+
+@dataclass(frozen=True)
+class IdentifierOptions(Options):
+    """Options of :class:`NNIdentifier` (the tuning laws (5)-(9)).
+
+    Attributes
+    ----------
+    alpha_s : weight tuning rate of (8) (0.09, S0-03 example 1)
+    beta_s : lambda tuning rate of (9) (0.0027, S0-03 example 1; 0 freezes lambda)
+    C_s : robust-term constant C_s > 0 (UNKNOWN; default 1, not in the source)
+    lambda0 : initial lambda_0 (UNKNOWN; default 0, not in the source)
+    divergence_bound : ||x_tilde|| beyond this (or non-finite weights) is a divergence
+    on_divergence : ``"raise"`` (:meth:`NNIdentifier.update` raises DivergenceError) or
+        ``"freeze"`` (the state keeps its last good weights, is marked ``diverged`` and is not
+        updated again); :meth:`NNIdentifier.fit` ends with status DIVERGED either way
+    rank_rtol : relative singular-value cut-off of the ``method="lstsq"`` regressor (the rule
+        of :mod:`adpkit._linalg`; None: max(T, L) eps)
+    """
+
+    alpha_s: float = option(0.09, gt=0)
+    beta_s: float = option(0.0027, ge=0)
+    C_s: float = option(1.0, gt=0)
+    lambda0: float = 0.0
+    divergence_bound: float = option(1e6, gt=0)
+    on_divergence: Literal["raise", "freeze"] = "raise"
+    rank_rtol: float | None = option(None, gt=0, lt=1)
 
 
 @dataclass(frozen=True)
@@ -80,6 +123,7 @@ class IdentifierState:
     x_expected : (n,) the last measured next state; an update whose x_k differs from it starts a
         new episode (x_hat_k := x_k, so x_tilde_k = 0)
     k : number of updates performed
+    diverged : frozen after a divergence (``on_divergence="freeze"``): updates return it as is
     """
 
     W: FloatArray
@@ -87,33 +131,45 @@ class IdentifierState:
     x_tilde: FloatArray
     x_expected: FloatArray | None
     k: int
+    diverged: bool = False
 
 
-@dataclass(frozen=True)
-class IdentifierFit:
-    """Outcome of :meth:`NNIdentifier.fit` over a recorded run.
+@dataclass(frozen=True, eq=False)
+class IdentifierFit(Solution):
+    """Outcome of :meth:`NNIdentifier.fit` over a recorded run (an :class:`adpkit.Solution`).
 
     Attributes
     ----------
-    state : final :class:`IdentifierState`
-    x_tilde : (E*T, n) x_tilde_{k+1} after each update (E epochs over T samples)
-    error_norm : (E*T,) ||x_tilde_{k+1}||
-    lam : (E*T + 1,) lambda_k
-    lyapunov : (E*T + 1,) L_k of eq. (10) with the given ideal weights (lambda* = 0), or None
+    identifier : the :class:`NNIdentifier` that was trained (``model()`` needs it)
+    state : final :class:`IdentifierState` (the last good one after a divergence)
+    x_tilde : (K, n) x_tilde_{k+1} after each of the K updates performed (E*T for E epochs
+        over T samples when nothing diverged)
+    error_norm : (K,) ||x_tilde_{k+1}||
+    lam : (K + 1,) lambda_k
+    lyapunov : (K + 1,) L_k of eq. (10) with the given ideal weights (lambda* = 0), or None
+    status, message, n_iter (K), stats (``error_first``: mean ||x_tilde|| of the first
+        min(100, K) updates, ``error_last_pass``: mean over the last pass, ``lambda_final``;
+        for ``method="lstsq"`` also ``condition``, the regressor's condition number)
     """
 
+    identifier: NNIdentifier
     state: IdentifierState
     x_tilde: FloatArray
     error_norm: FloatArray
     lam: FloatArray
     lyapunov: FloatArray | None
 
+    def model(self) -> IdentifiedModel:
+        """The trained identifier as a model for :func:`adpkit.hdp` (x_next and g_hat)."""
+        return self.identifier.model(self.state)
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, eq=False)
 class IdentifiedModel:
     """x_hat_{k+1} = w_hat^T sigma([x; u]) and g_hat as a model for :func:`adpkit.solvers.hdp.hdp`.
 
     The robust term is left out (eq. 12: once it has decayed, x_{k+1} ~ w_hat^T sigma(z_k)).
+    Plain data (the identifier and W), so it pickles and saves like a Solution's fields.
     """
 
     identifier: NNIdentifier
@@ -143,11 +199,8 @@ class NNIdentifier:
     ----------
     basis : hidden layer sigma(z) on z = [x; u], ``n_inputs == n_states + n_inputs``
     n_states, n_inputs : n and m
-    alpha_s : weight tuning rate of (8) (0.09, S0-03 example 1)
-    beta_s : lambda tuning rate of (9) (0.0027, S0-03 example 1)
-    C_s : robust-term constant C_s > 0 (UNKNOWN; default 1, not in the source)
-    lambda0 : initial lambda_0 (UNKNOWN; default 0, not in the source)
-    divergence_bound : ||x_tilde|| beyond this (or non-finite weights) raises DivergenceError
+    options : an :class:`IdentifierOptions`; its fields may also be given as keywords
+        (``alpha_s=0.05``), which override ``options``
     """
 
     def __init__(
@@ -156,11 +209,8 @@ class NNIdentifier:
         n_states: int,
         n_inputs: int,
         *,
-        alpha_s: float = 0.09,
-        beta_s: float = 0.0027,
-        C_s: float = 1.0,
-        lambda0: float = 0.0,
-        divergence_bound: float = 1e6,
+        options: IdentifierOptions | None = None,
+        **option_keywords: Any,
     ) -> None:
         if not isinstance(basis, Basis):
             raise InvalidParameterError(f"basis must be a Basis, got {type(basis).__name__}")
@@ -173,36 +223,32 @@ class NNIdentifier:
                 f"but basis.n_inputs = {basis.n_inputs}"
             )
         self.basis, self.n_states, self.n_inputs = basis, n, m
-        self.alpha_s = check_positive("alpha_s", alpha_s)
-        self.beta_s = check_positive("beta_s", beta_s, allow_zero=True)
-        self.C_s = check_positive("C_s", C_s)
-        self.lambda0 = float(as_float_array("lambda0", lambda0, ndim=0))
-        self.divergence_bound = check_positive("divergence_bound", divergence_bound)
+        self.options = resolve_options(IdentifierOptions, options, option_keywords)
 
     @classmethod
     def random(
         cls,
         n_states: int,
         n_inputs: int,
-        rng: np.random.Generator,
+        rng: np.random.Generator | int,
         *,
         n_hidden: int = 10,
         scale: float = 1.0,
         activation: Literal["tanh", "sigmoid"] = "tanh",
         bias_unit: bool = True,
-        alpha_s: float = 0.09,
-        beta_s: float = 0.0027,
-        C_s: float = 1.0,
-        lambda0: float = 0.0,
-        divergence_bound: float = 1e6,
+        options: IdentifierOptions | None = None,
+        **option_keywords: Any,
     ) -> NNIdentifier:
-        """Identifier with fixed random input weights v_s ~ U[-scale, scale] (S0-03 defaults)."""
+        """Identifier with fixed random input weights v_s ~ U[-scale, scale] (S0-03 defaults).
+
+        ``rng`` (a Generator or an int seed) draws the hidden layer; nothing is seeded
+        silently.
+        """
         basis = SigmoidLayerBasis.random(
-            int(n_states) + int(n_inputs), int(n_hidden), rng, scale=scale,
+            int(n_states) + int(n_inputs), int(n_hidden), as_generator(rng), scale=scale,
             activation=activation, bias_unit=bias_unit,
         )
-        return cls(basis, n_states, n_inputs, alpha_s=alpha_s, beta_s=beta_s, C_s=C_s,
-                   lambda0=lambda0, divergence_bound=divergence_bound)
+        return cls(basis, n_states, n_inputs, options=options, **option_keywords)
 
     # ----------------------------------------------------------------- model evaluation
     def _z(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
@@ -239,55 +285,71 @@ class NNIdentifier:
 
     # ----------------------------------------------------------------- learning laws
     def init(self, W0: ArrayLike | None = None, lambda0: float | None = None) -> IdentifierState:
-        """Initial state: w_hat_0 = W0 (default 0), lambda_0, x_tilde_0 = 0."""
+        """Initial state: w_hat_0 = W0 (default 0), lambda_0 (default the option), x_tilde_0 = 0."""
         L, n = self.basis.n_features, self.n_states
         W = np.zeros((L, n)) if W0 is None else as_float_array("W0", W0).copy()
         self._W(W)
-        lam = self.lambda0 if lambda0 is None else float(lambda0)
+        lam = self.options.lambda0 if lambda0 is None else float(
+            as_float_array("lambda0", lambda0, ndim=0))
         return IdentifierState(W, lam, np.zeros(n), None, 0)
 
     def update(
-        self, state: IdentifierState, x_k: ArrayLike, u_k: ArrayLike, x_next: ArrayLike
+        self, state: IdentifierState, data: Sequence[ArrayLike]
     ) -> IdentifierState:
-        """One step of (5), (6), (8), (9) with the measured x_{k+1}; returns the new state.
+        """One step of (5), (6), (8), (9) on ``data = (x_k, u_k, x_{k+1})``; the new state.
 
-        Pure: ``state`` is not modified. x_k, x_next: (n,), u_k: (m,).
+        Pure: ``state`` is not modified. x_k, x_{k+1}: (n,), u_k: (m,). A divergence raises
+        DivergenceError (``on_divergence="raise"``) or returns ``state`` marked ``diverged``
+        (``"freeze"``); a diverged state is returned unchanged.
         """
-        x_k = as_float_array("x_k", x_k, ndim=1)
-        u_k = as_float_array("u_k", u_k, ndim=1)
-        x_next = as_float_array("x_next", x_next, ndim=1)
+        if len(data) != 3:
+            raise InvalidParameterError(
+                f"data must be the transition (x_k, u_k, x_next), got {len(data)} items"
+            )
+        x_k = as_float_array("x_k", data[0], ndim=1)
+        u_k = as_float_array("u_k", data[1], ndim=1)
+        x_next = as_float_array("x_next", data[2], ndim=1)
         check_last_axis("x_k", x_k, self.n_states)
         check_last_axis("u_k", u_k, self.n_inputs)
         check_last_axis("x_next", x_next, self.n_states)
+        if state.diverged:
+            return state
         same = state.x_expected is not None and np.array_equal(x_k, state.x_expected)
         xt = state.x_tilde if same else np.zeros(self.n_states)
         s = self.basis(np.concatenate([x_k, u_k]))
-        W, lam, xt_next = self._step(state.W, state.lam, xt, s, x_next, state.k)
+        try:
+            W, lam, xt_next = self._step(state.W, state.lam, xt, s, x_next, state.k)
+        except DivergenceError:
+            if self.options.on_divergence == "raise":
+                raise
+            return replace(state, diverged=True)
         return IdentifierState(W, lam, xt_next, x_next.copy(), state.k + 1)
 
     def _step(
         self, W: FloatArray, lam: float, xt: FloatArray, s: FloatArray, x_next: FloatArray, k: int
     ) -> tuple[FloatArray, float, FloatArray]:
-        D = float(xt @ xt) + self.C_s
+        o = self.options
+        D = float(xt @ xt) + o.C_s
         x_hat_next = s @ W + lam * xt / D  # eqs. (5), (6)
         xt_next = x_next - x_hat_next
-        W = W + self.alpha_s * np.outer(s, xt_next)  # eq. (8)
-        lam = lam + self.beta_s * float(xt_next @ xt) / D  # eq. (9)
+        W = W + o.alpha_s * np.outer(s, xt_next)  # eq. (8)
+        lam = lam + o.beta_s * float(xt_next @ xt) / D  # eq. (9)
         err = float(np.sqrt(xt_next @ xt_next))
-        if not np.isfinite(err) or err > self.divergence_bound or not np.isfinite(lam):
+        if not np.isfinite(err) or err > o.divergence_bound or not np.isfinite(lam):
             raise DivergenceError(
                 f"identifier diverged at step {k + 1}: ||x_tilde|| = {err:.3g} exceeds "
-                f"{self.divergence_bound:g} (or is not finite); lower alpha_s (now "
-                f"{self.alpha_s:g}; needs alpha_s ||sigma||^2 < 2) or scale the data"
+                f"{o.divergence_bound:g} (or is not finite); lower alpha_s (now "
+                f"{o.alpha_s:g}; needs alpha_s ||sigma||^2 < 2) or scale the data"
             )
         return W, lam, xt_next
 
     def lyapunov(self, state: IdentifierState, W_ideal: ArrayLike, lam_ideal: float = 0.0) -> float:
         """L_k of eq. (10) for ideal weights ``W_ideal`` (L, n) and ideal lambda (default 0)."""
         Wt = self._W(W_ideal) - state.W
+        o = self.options
         return float(
-            state.x_tilde @ state.x_tilde + np.sum(Wt * Wt) / self.alpha_s
-            + ((state.lam - lam_ideal) ** 2 / self.beta_s if self.beta_s > 0 else 0.0)
+            state.x_tilde @ state.x_tilde + np.sum(Wt * Wt) / o.alpha_s
+            + ((state.lam - lam_ideal) ** 2 / o.beta_s if o.beta_s > 0 else 0.0)
         )
 
     def fit(
@@ -300,21 +362,24 @@ class NNIdentifier:
         n_epochs: int = 1,
         W_ideal: ArrayLike | None = None,
         method: Literal["lms", "lstsq"] = "lms",
+        throw: bool = True,
     ) -> IdentifierFit:
         """Run the tuning laws over a recorded batch (T samples), ``n_epochs`` passes.
 
         ``method="lms"`` (default, the paper's rule): the same equations as :meth:`update`,
         sample by sample in order; a sample whose x_k is not the previous sample's x_{k+1}
         starts a new episode (x_tilde_k = 0). With ``W_ideal``, the Lyapunov quantity (10) is
-        recorded (ideal lambda = 0).
+        recorded (ideal lambda = 0). A divergence ends the run with status DIVERGED, keeping
+        the last good state (raised as DivergenceError when ``throw``).
 
         ``method="lstsq"`` (NOT the paper's method; an option for a recorded batch): w_hat =
         argmin sum_k ||x_{k+1} - w^T sigma(z_k)||^2 by one batch least squares, the limit the
         LMS rule (8) approaches along well-excited directions. There is no robust term: lambda
         stays at its initial value, ``x_tilde`` holds the one-step residuals (T rows), the
         initial ``state`` only supplies lambda and k, ``n_epochs`` must be 1 and ``lyapunov``
-        is None. Nearly collinear features (many small-scale units) give the minimum-norm
-        solution (singular values below ``1e-12`` of the largest are dropped).
+        is None. The regressor must have full column rank (the rule of :mod:`adpkit._linalg`,
+        option ``rank_rtol``): nearly collinear features (many small-scale units) give status
+        NOT_EXCITED (InsufficientExcitationError when ``throw``).
         """
         X = as_float_array("X", X, ndim=2)
         U = as_float_array("U", U, ndim=2)
@@ -325,18 +390,31 @@ class NNIdentifier:
                 f"need X and X_next of shape (T, {self.n_states}) and U of shape "
                 f"(T, {self.n_inputs}); got {X.shape}, {Xn.shape}, {U.shape}"
             )
-        if int(n_epochs) < 1:
-            raise InvalidParameterError(f"n_epochs must be >= 1, got {n_epochs}")
+        if T == 0:
+            raise InvalidParameterError("X is empty: fit needs at least one sample (T >= 1)")
+        if isinstance(n_epochs, bool) or int(n_epochs) != n_epochs or int(n_epochs) < 1:
+            raise InvalidParameterError(f"n_epochs must be an integer >= 1, got {n_epochs!r}")
         check_option("method", method, ("lms", "lstsq"))
         st = self.init() if state is None else state
         S = self.basis(np.concatenate([X, U], axis=1))  # sigma(z_k) for all k, batched
         if method == "lstsq":
-            return self._fit_lstsq(S, Xn, st, int(n_epochs))
+            fit = self._fit_lstsq(S, Xn, st, int(n_epochs), throw)
+        else:
+            fit = self._fit_lms(X, Xn, S, st, int(n_epochs), W_ideal, throw)
+        return finish(fit, throw)
+
+    #: the learner protocol's name for :meth:`fit`
+    run = fit
+
+    def _fit_lms(
+        self, X: FloatArray, Xn: FloatArray, S: FloatArray, st: IdentifierState, E: int,
+        W_ideal: ArrayLike | None, throw: bool,
+    ) -> IdentifierFit:
+        T = X.shape[0]
         cont = np.zeros(T, dtype=bool)
         cont[1:] = np.all(X[1:] == Xn[:-1], axis=1)
         W, lam, xt, k = st.W.copy(), st.lam, st.x_tilde.copy(), st.k
         first_cont = st.x_expected is not None and np.array_equal(X[0], st.x_expected)
-        E = int(n_epochs)
         xts = np.empty((E * T, self.n_states))
         lams = np.empty(E * T + 1)
         lams[0] = lam
@@ -345,46 +423,89 @@ class NNIdentifier:
         if lyap is not None and Wid is not None:
             lyap[0] = self.lyapunov(IdentifierState(W, lam, xt if first_cont else 0 * xt,
                                                     None, k), Wid)
-        for e in range(E):
-            for t in range(T):
-                if not (cont[t] or (t == 0 and (first_cont if e == 0 else
-                                                 np.array_equal(X[0], Xn[-1])))):
-                    xt = np.zeros(self.n_states)
-                W, lam, xt = self._step(W, lam, xt, S[t], Xn[t], k)
-                k += 1
-                i = e * T + t
-                xts[i], lams[i + 1] = xt, lam
-                if lyap is not None and Wid is not None:
-                    lyap[i + 1] = self.lyapunov(IdentifierState(W, lam, xt, None, k), Wid)
-        final = IdentifierState(W, lam, xt, Xn[-1].copy(), k)
-        return IdentifierFit(final, xts, np.linalg.norm(xts, axis=1), lams, lyap)
+        done, x_exp = 0, st.x_expected
+        status, message = Status.SUCCESS, ""
+        if st.diverged:
+            status, message = Status.DIVERGED, "the initial state is frozen after a divergence"
+        try:
+            for e in range(E if not st.diverged else 0):
+                for t in range(T):
+                    if not (cont[t] or (t == 0 and (first_cont if e == 0 else
+                                                     np.array_equal(X[0], Xn[-1])))):
+                        xt = np.zeros(self.n_states)
+                    W, lam, xt = self._step(W, lam, xt, S[t], Xn[t], k)
+                    k += 1
+                    i = e * T + t
+                    xts[i], lams[i + 1] = xt, lam
+                    done, x_exp = i + 1, Xn[t]
+                    if lyap is not None and Wid is not None:
+                        lyap[i + 1] = self.lyapunov(IdentifierState(W, lam, xt, None, k), Wid)
+        except DivergenceError as exc:
+            if throw and self.options.on_divergence == "raise":
+                raise
+            status, message = Status.DIVERGED, str(exc)
+        diverged = status is Status.DIVERGED
+        final = IdentifierState(W, lam, xt, None if x_exp is None else np.array(x_exp), k,
+                                diverged=diverged)
+        errs = np.linalg.norm(xts[:done], axis=1)
+        last = errs[-min(T, done):] if done else errs
+        stats = {
+            "error_first": float(errs[:100].mean()) if done else float("nan"),
+            "error_last_pass": float(last.mean()) if done else float("nan"),
+            "lambda_final": float(lam),
+        }
+        if not diverged:
+            message = (f"{done} updates of the laws (8)-(9) ({E} pass(es) over {T} samples); "
+                       f"mean ||x_tilde|| {stats['error_first']:.3g} over the first "
+                       f"{min(100, done)}, {stats['error_last_pass']:.3g} over the last pass")
+        return IdentifierFit(
+            identifier=self, state=final, x_tilde=xts[:done], error_norm=errs,
+            lam=lams[: done + 1], lyapunov=None if lyap is None else lyap[: done + 1],
+            status=status, message=message, n_iter=done, stats=stats,
+        )
 
     def _fit_lstsq(
-        self, S: FloatArray, Xn: FloatArray, st: IdentifierState, n_epochs: int
+        self, S: FloatArray, Xn: FloatArray, st: IdentifierState, n_epochs: int, throw: bool
     ) -> IdentifierFit:
         T, L = S.shape
         if n_epochs != 1:
             raise InvalidParameterError(
                 f"method='lstsq' is one batch solve; n_epochs must be 1, got {n_epochs}"
             )
-        if T < L:
-            raise InsufficientExcitationError(
-                f"method='lstsq' needs at least as many samples as features ({L}), got T = {T}; "
-                "record more data, use fewer hidden units, or method='lms'"
+        hint = "record more (or more varied) data, use fewer hidden units, or method='lms'"
+        try:
+            ls = full_rank_lstsq(S, Xn, what="identifier method='lstsq'",
+                                 rtol=self.options.rank_rtol, hint=hint)
+        except InsufficientExcitationError as exc:
+            if throw:
+                raise
+            return IdentifierFit(
+                identifier=self, state=st, x_tilde=np.zeros((0, self.n_states)),
+                error_norm=np.zeros(0), lam=np.full(1, st.lam), lyapunov=None,
+                status=status_of(exc) or Status.NOT_EXCITED, message=str(exc), n_iter=0,
+                stats={"lambda_final": float(st.lam)},
             )
-        W = np.asarray(np.linalg.lstsq(S, Xn, rcond=1e-12)[0], dtype=float)
-        xts = Xn - S @ W
-        final = IdentifierState(W, st.lam, np.zeros(self.n_states), None, st.k + T)
-        return IdentifierFit(final, xts, np.linalg.norm(xts, axis=1), np.full(T + 1, st.lam),
-                             None)
+        xts = Xn - S @ ls.w
+        final = IdentifierState(ls.w, st.lam, np.zeros(self.n_states), None, st.k + T)
+        errs = np.linalg.norm(xts, axis=1)
+        stats = {"error_first": float(errs[:100].mean()), "error_last_pass": float(errs.mean()),
+                 "lambda_final": float(st.lam), "condition": ls.condition}
+        return IdentifierFit(
+            identifier=self, state=final, x_tilde=xts, error_norm=errs,
+            lam=np.full(T + 1, st.lam), lyapunov=None, status=Status.SUCCESS,
+            message=(f"batch least squares over {T} samples (condition {ls.condition:.3g}); "
+                     f"max one-step residual {float(errs.max()):.3g}"),
+            n_iter=T, stats=stats,
+        )
 
     def reset_error(self, state: IdentifierState) -> IdentifierState:
         """The same weights with x_tilde = 0 (a new episode)."""
         return replace(state, x_tilde=np.zeros(self.n_states), x_expected=None)
 
     def __repr__(self) -> str:
+        o = self.options
         return (
             f"NNIdentifier(n_states={self.n_states}, n_inputs={self.n_inputs}, "
             f"basis={self.basis!r}, "
-            f"alpha_s={self.alpha_s:g}, beta_s={self.beta_s:g}, C_s={self.C_s:g})"
+            f"alpha_s={o.alpha_s:g}, beta_s={o.beta_s:g}, C_s={o.C_s:g})"
         )

@@ -20,12 +20,12 @@ import numpy as np
 
 from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
-from adpkit.learners.identifier import IdentifierFit, NNIdentifier
+from adpkit.learners.identifier import IdentifierFit, IdentifierOptions, NNIdentifier
 from adpkit.mesh import grid_mesh
 from adpkit.oracles.riccati import dare
 from adpkit.reproductions.base import Check, Experiment, Result, register
 from adpkit.simulate import linear_policy, simulate
-from adpkit.solvers.hdp import hdp
+from adpkit.solvers.hdp import HDPOptions, hdp
 from adpkit.systems.base import DiscreteTimeSystem
 from adpkit.systems.jagannathan import offline_example1
 
@@ -34,22 +34,22 @@ from adpkit.systems.jagannathan import offline_example1
 class Config:
     """Parameters. UNKNOWN in the spec (defaults not in the source): the identifier size,
     activation, input-weight scale, C_s, lambda_0, the exploration data, the number of passes,
-    the mesh density (21 x 21), the minimization box, and x0 of Fig. 3 ((1, 1), S0-05a).
+    the mesh density (21 x 21), the minimization box (``hdp.u_bounds``), and x0 of Fig. 3
+    ((1, 1), S0-05a). ``identifier`` holds the tuning-law options (alpha_s, beta_s: decoded;
+    C_s, lambda_0: UNKNOWN, library defaults), ``hdp`` the HDP options.
 
     n_hidden = 100 and input_scale = 0.03 come from the conditioning analysis in
     :mod:`adpkit.learners.identifier`: the LMS rule (8) leaves a model slope bias ~ scale^2
     (K_error 0.018 at 30 units, scale 0.3), and many small-scale units keep the linear
     directions fast. ``identifier_method="lstsq"`` replaces the LMS passes by one batch least
-    squares of w_s (not the paper's method)."""
+    squares of w_s (not the paper's method); it needs a full-rank feature matrix, which the
+    100 units at scale 0.03 do not give (use e.g. ``n_hidden=30, input_scale=0.3`` with it)."""
 
     n_hidden: int = 100
     input_scale: float = 0.03
     identifier_method: Literal["lms", "lstsq"] = "lms"
     activation: Literal["tanh", "sigmoid"] = "tanh"
-    alpha_s: float = 0.09
-    beta_s: float = 0.0027
-    C_s: float = 1.0
-    lambda0: float = 0.0
+    identifier: IdentifierOptions = IdentifierOptions()
     n_episodes: int = 400
     episode_length: int = 5
     explore_x_range: float = 0.5
@@ -58,8 +58,7 @@ class Config:
     n_epochs: int = 200
     mesh_per_axis: int = 21
     region_half_width: float = 0.5
-    u_bound: float = 1.5
-    max_iter: int = 300
+    hdp: HDPOptions = HDPOptions(u_bounds=(-1.5, 1.5))
     x0: tuple[float, float] = (1.0, 1.0)
     n_steps: int = 30
     n_cost_states: int = 20
@@ -95,7 +94,7 @@ def identify(
     c = config
     ident = NNIdentifier.random(
         2, 1, rng, n_hidden=c.n_hidden, scale=c.input_scale, activation=c.activation,
-        alpha_s=c.alpha_s, beta_s=c.beta_s, C_s=c.C_s, lambda0=c.lambda0,
+        options=c.identifier,
     )
     X, U, Xn = exploration_data(system, config, rng)
     lms = c.identifier_method == "lms"
@@ -116,16 +115,14 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     ident, fit, X, U, Xn = identify(system, c, rng)
     T = len(X)
     g_hat = ident.g_hat(fit.state, Xm, np.zeros((len(Xm), 1)))
-    model = ident.model(fit.state)
-    box = (-c.u_bound, c.u_bound)
-    res_id = hdp(model, cost, critic, actor, Xm, u_bounds=box, max_iter=c.max_iter)
-    res_true = hdp(system, cost, critic, actor, Xm, u_bounds=box, max_iter=c.max_iter)
+    res_id = hdp(fit.model(), cost, critic, actor, Xm, options=c.hdp)
+    res_true = hdp(system, cost, critic, actor, Xm, options=c.hdp)
 
     x0s = rng.uniform(-c.region_half_width, c.region_half_width, (c.n_cost_states, 2))
-    J_nn = simulate(system, lambda x, k: res_id.policy(x), x0s, c.cost_horizon, cost)
+    J_nn = simulate(system, res_id.policy, x0s, c.cost_horizon, cost)
     J_dare = simulate(system, linear_policy(sol.K), x0s, c.cost_horizon, cost)
     x0 = np.asarray(c.x0, float)
-    tr_nn = simulate(system, lambda x, k: res_id.policy(x), x0, c.n_steps)
+    tr_nn = simulate(system, res_id.policy, x0, c.n_steps)
     tr_dare = simulate(system, linear_policy(sol.K), x0, c.n_steps)
 
     metrics = {
@@ -151,10 +148,12 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     }
     notes = [
         f"Identifier: {c.n_hidden} {c.activation} units, input weights and biases "
-        f"U[-{c.input_scale}, {c.input_scale}], C_s = {c.C_s}, lambda_0 = {c.lambda0} are UNKNOWN "
+        f"U[-{c.input_scale}, {c.input_scale}], C_s = {c.identifier.C_s}, lambda_0 = "
+        f"{c.identifier.lambda0} are UNKNOWN "
         "in the spec (defaults not in the source; chosen by the conditioning analysis of "
         "adpkit.learners.identifier: the LMS slope bias grows like scale^2); alpha_s = "
-        f"{c.alpha_s}, beta_s = {c.beta_s} (decoded values 0.09, 0.0027, S0-03). Training: "
+        f"{c.identifier.alpha_s}, beta_s = {c.identifier.beta_s} (decoded values 0.09, 0.0027, "
+        "S0-03). Training: "
         + ("the paper's LMS rule (8)-(9)." if c.identifier_method == "lms" else
            "batch least squares of w_s (identifier_method='lstsq', NOT the paper's rule)."),
         f"Exploration data (not in the source): {c.n_episodes} episodes of {c.episode_length} "
@@ -162,7 +161,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         f"{list(c.explore_gain)} x + U[-{c.explore_u_noise}, {c.explore_u_noise}] (example 1 is "
         f"open-loop unstable), {c.n_epochs} passes of the tuning laws (8)-(9).",
         f"Mesh {c.mesh_per_axis}x{c.mesh_per_axis} on [-0.5, 0.5]^2 (density UNKNOWN), bounded "
-        f"minimization box |u| <= {c.u_bound} (III note 3), x0 = {list(c.x0)} for Fig. 3 "
+        f"minimization box u in {c.hdp.u_bounds} (III note 3), x0 = {list(c.x0)} for Fig. 3 "
         "(UNKNOWN; default of S0-05a).",
         f"DARE gain K = {np.round(K_dare, 6).tolist()}; identified-model HDP gives "
         f"{np.round(res_id.W_A[:2, 0], 4).tolist()} ({res_id.message}).",

@@ -57,16 +57,15 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     ident, fit, X, U, Xn = identify(system, c, rng)
     T = len(X)
     g_hat = ident.g_hat(fit.state, Xm, np.zeros((len(Xm), 1)))
-    box = (-c.u_bound, c.u_bound)
-    res_id = hdp(ident.model(fit.state), cost, critic, actor, Xm, u_bounds=box, max_iter=c.max_iter)
-    res_kn = hdp(system, cost, critic, actor, Xm, u_bounds=box, max_iter=c.max_iter)
+    res_id = hdp(fit.model(), cost, critic, actor, Xm, options=c.hdp)
+    res_kn = hdp(system, cost, critic, actor, Xm, options=c.hdp)
 
     x0s = rng.uniform(-c.region_half_width, c.region_half_width, (c.n_cost_states, 2))
-    J_id = simulate(system, lambda x, k: res_id.policy(x), x0s, c.cost_horizon, cost)
-    J_kn = simulate(system, lambda x, k: res_kn.policy(x), x0s, c.cost_horizon, cost)
+    J_id = simulate(system, res_id.policy, x0s, c.cost_horizon, cost)
+    J_kn = simulate(system, res_kn.policy, x0s, c.cost_horizon, cost)
     x0 = np.asarray(c.x0, float)
-    tr_id = simulate(system, lambda x, k: res_id.policy(x), x0, c.n_steps, cost)
-    tr_kn = simulate(system, lambda x, k: res_kn.policy(x), x0, c.n_steps, cost)
+    tr_id = simulate(system, res_id.policy, x0, c.n_steps, cost)
+    tr_kn = simulate(system, res_kn.policy, x0, c.n_steps, cost)
     cost_id = float(J_id.require_costs()[1].mean())
     cost_kn = float(J_kn.require_costs()[1].mean())
     metrics = {
@@ -80,7 +79,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "known_K_lin_error": float(np.max(np.abs(res_kn.W_A[:2, 0] - K_lin))),
         "identified_p_lin_error": float(np.max(np.abs(res_id.W_V[:3] - p_lin))),
         "identified_K_lin_error": float(np.max(np.abs(res_id.W_A[:2, 0] - K_lin))),
-        "known_bellman_residual": res_kn.bellman_residual,
+        "known_bellman_residual": res_kn.stats["bellman_residual"],
         "known_converged": float(res_kn.converged),
         "identified_converged": float(res_id.converged),
     }

@@ -27,14 +27,15 @@ from adpkit.oracles.riccati import dare, spectral_radius
 from adpkit.reproductions.base import Check, Experiment, Result, register
 from adpkit.reproductions.dierks2009_offline_hdp_linear import mesh
 from adpkit.simulate import simulate
-from adpkit.solvers.hdp import hdp
+from adpkit.solvers.hdp import HDPOptions, hdp
 from adpkit.systems.linear import DiscreteLinearSystem
 
 
 @dataclass(frozen=True)
 class Config:
     """Decoded: x0, Q = I, R = 1, T_s = 0.1, 10 vs 1000 iterations. SUBSTITUTE (not in the
-    source): the plant (a21, a22, b), the mesh over [-5, 5]^2 and the minimization box."""
+    source): the plant (a21, a22, b), the mesh over [-5, 5]^2 and the minimization box
+    (``hdp.u_bounds``). ``hdp`` is shared by both runs; each sets its own ``max_iter``."""
 
     Ts: float = 0.1
     a21: float = 20.0
@@ -46,7 +47,7 @@ class Config:
     t_final: float = 10.0
     mesh_per_axis: int = 11
     region_half_width: float = 5.0
-    u_bound: float = 1e4
+    hdp: HDPOptions = HDPOptions(u_bounds=(-1e4, 1e4))
 
 
 def run(config: Config, rng: np.random.Generator) -> Result:
@@ -57,15 +58,14 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     cost = QuadraticCost(np.eye(2), 1.0)
     Xm = mesh(c.region_half_width, c.mesh_per_axis)
     critic, actor = QuadraticBasis(2), PolynomialBasis(2, (1,))
-    box = (-c.u_bound, c.u_bound)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)  # expected: truncated on purpose
-        few = hdp(system, cost, critic, actor, Xm, max_iter=c.few_iterations, u_bounds=box)
-    many = hdp(system, cost, critic, actor, Xm, max_iter=c.many_iterations, u_bounds=box)
+        few = hdp(system, cost, critic, actor, Xm, options=c.hdp, max_iter=c.few_iterations)
+    many = hdp(system, cost, critic, actor, Xm, options=c.hdp, max_iter=c.many_iterations)
     n = int(round(c.t_final / c.Ts))
     x0 = np.asarray(c.x0, float)
-    tr_few = simulate(system, lambda x, k: few.policy(x), x0, n, divergence_bound=1e300, dt=c.Ts)
-    tr_many = simulate(system, lambda x, k: many.policy(x), x0, n, divergence_bound=1e300, dt=c.Ts)
+    tr_few = simulate(system, few.policy, x0, n, divergence_bound=1e300, dt=c.Ts)
+    tr_many = simulate(system, many.policy, x0, n, divergence_bound=1e300, dt=c.Ts)
     k15 = int(round(1.5 / c.Ts))
     sol = dare(A, B, cost.Q, cost.R)
     metrics = {

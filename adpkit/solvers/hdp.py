@@ -27,15 +27,27 @@ with V_i(x) = W_V^T phi(x) (critic basis) and u_i(x) = W_A^T sigma(x) (actor bas
     (sigma_k^T sigma_k + 1), alpha = 0.01; the sum runs over the training states (batched).
 
 G(x, u) = dF/du is g(x) for a control-affine system and the identifier's g_hat(x, u) (eq. 11).
-Stops when max|W_V,i+1 - W_V,i| <= tol * max(1, max|W_V,i+1|); otherwise warns
-:class:`~adpkit.errors.ConvergenceWarning` and returns ``converged=False``.
+
+Costs. Only the cost object evaluates W(u) (``input_cost``), its gradient
+(``input_cost_gradient``) and the DT implicit greedy control (``greedy_control(G, dV)``,
+III note 5): u = -1/2 R^-1 G^T dV/dx for :class:`~adpkit.QuadraticCost` (W = u^T R u) and
+u = -A tanh(R^-1 G^T dV/dx / (2A)) for :class:`~adpkit.TanhSaturatedCost` (W of its eq. 22),
+so both are accepted; a cost with input bounds ``bounds`` also shrinks the minimization box to
+its open domain |u_i| < a_i.
+
+Stopping and status (:class:`~adpkit.Solution` contract): SUCCESS when
+max|W_V,i+1 - W_V,i| <= tol * max(1, max|W_V,i+1|) and the answer passes the checks below;
+MAX_ITER (a ConvergenceWarning with ``throw=True``) at ``max_iter``; DIVERGED on non-finite or
+exploding weights; NOT_EXCITED when a regressor is rank deficient (the rule of
+:mod:`adpkit._linalg`). Checks of a converged answer (cheap, on the training states): the
+Bellman residual is finite, and V(x) >= -1e-8 max(1, max V) (the running cost is >= 0, so every
+VI iterate from V_0 = 0 and its limit are >= 0, eq. 16); a failed check gives INACCURATE.
 
 Shapes: training states (N, n); phi (N, L_V); sigma (N, L_A); W_V (L_V,); W_A (L_A, m).
 """
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -43,94 +55,134 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from adpkit._linalg import full_rank_pinv
 from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, check_option, check_positive
+from adpkit._validation import as_float_array
 from adpkit.bases.base import Basis
 from adpkit.errors import (
-    ConvergenceWarning,
     DivergenceError,
     InsufficientExcitationError,
     InvalidParameterError,
     ShapeError,
 )
+from adpkit.options import Options, option, resolve_options
+from adpkit.solution import Solution, Status, finish, status_of
 from adpkit.systems.base import DiscreteTimeSystem
+
+__all__ = ["HDPOptions", "HDPSolution", "hdp"]
 
 ActorUpdate = Literal["minimize", "gradient"]
 
+#: relative tolerance of the sign check V >= -VALUE_SIGN_RTOL max(1, max V) of a converged HDP
+VALUE_SIGN_RTOL = 1e-8
+
 
 @dataclass(frozen=True)
-class HDPOptions:
-    """Options of :func:`hdp` (see its docstring)."""
+class HDPOptions(Options):
+    """Options of :func:`hdp`.
 
-    max_iter: int = 300
-    tol: float = 1e-11
+    Attributes
+    ----------
+    max_iter, tol : outer value iterations and the relative stopping rule on W_V.
+    actor : ``"minimize"`` (bounded pointwise minimization + least squares) or ``"gradient"``
+        (normalized gradient loop (19) with rate ``alpha``, at most ``actor_iter`` inner steps,
+        stopping when max |e_a| <= ``actor_tol``).
+    u_bounds : (low, high) box for the pointwise minimization (III note 3: the 6th-order critic
+        is unbounded below outside Omega, so a wide box lets the minimizer push F(x, u) out of
+        Omega, and the iteration diverges). Default: +-4 max_k ||x_k||_inf (not in the source;
+        +-2 on [-0.5, 0.5]^2, where the optimal |u| of the examples stays below 1.1).
+    n_grid : grid points of the m = 1 seed search over ``u_bounds``; 0 disables the grid, so
+        Newton starts from the previous actor output only (1 is refused).
+    newton_iter : projected Newton iterations of the pointwise minimization.
+    divergence_bound : weights beyond this (or NaN) end the run with status DIVERGED.
+    actor_interpolation : ``actor="gradient"`` with m = 1 only: evaluate the model term of the
+        action error (18) through a per-state Chebyshev interpolant in u on ``u_bounds``
+        (accepted at relative accuracy 1e-13, else exact evaluation), which makes the inner
+        loop (19) much cheaper; the iterates agree with ``False`` to rounding level.
+    rank_rtol : relative singular-value cut-off of the critic and actor regressors (the rule of
+        :mod:`adpkit._linalg`: rank = #{s_i > rank_rtol s_1} of the column-equilibrated
+        regressor; None: max(N, L) eps). A rank below the number of weights is NOT_EXCITED.
+    """
+
+    max_iter: int = option(300, ge=1)
+    tol: float = option(1e-11, gt=0)
     actor: ActorUpdate = "minimize"
-    alpha: float = 0.01
-    actor_iter: int = 2000
-    actor_tol: float = 1e-10
+    alpha: float = option(0.01, gt=0)
+    actor_iter: int = option(2000, ge=1)
+    actor_tol: float = option(1e-10, gt=0)
     u_bounds: tuple[float, float] | None = None
-    n_grid: int = 41
-    newton_iter: int = 30
-    divergence_bound: float = 1e12
+    n_grid: int = option(41, ge=0)
+    newton_iter: int = option(30, ge=0)
+    divergence_bound: float = option(1e12, gt=0)
     actor_interpolation: bool = True
+    rank_rtol: float | None = option(None, gt=0, lt=1)
+
+    def _validate(self) -> None:
+        if self.n_grid == 1:
+            raise InvalidParameterError(
+                "HDPOptions.n_grid must be 0 (no grid search) or >= 2, got 1"
+            )
+        if self.u_bounds is not None and not self.u_bounds[0] < self.u_bounds[1]:
+            raise InvalidParameterError(
+                f"HDPOptions.u_bounds must be (low, high) with low < high, got {self.u_bounds!r}"
+            )
 
 
-@dataclass(frozen=True)
-class HDPResult:
-    """Outcome of :func:`hdp`.
+@dataclass(frozen=True, eq=False)
+class HDPSolution(Solution):
+    """Outcome of :func:`hdp` (an :class:`adpkit.Solution`).
 
     Attributes
     ----------
     W_V : (L_V,) critic weights, V(x) = W_V^T phi(x)
     W_A : (L_A, m) actor weights, u(x) = W_A^T sigma(x)
-    converged : whether the critic change met ``tol`` within ``max_iter``
-    n_iter : number of value-iteration steps performed
     W_V_history : (n_iter + 1, L_V), starting with the initial critic
     W_A_history : (n_iter + 1, L_A, m)
-    bellman_residual : max_k |V(x_k) - Q(x_k) - u^T R u - V(F(x_k, u))| at the final weights,
-        u the actor output, over the training states
-    actor_fit_residual : max abs error of the actor least-squares fit to the pointwise minimizers
-        in the last iteration (0 for ``actor="gradient"``, which has no pointwise targets)
-    message : why the iteration stopped
     critic_basis, actor_basis : the bases the weights belong to
     options : the :class:`HDPOptions` used
+    status, message, n_iter : see :class:`adpkit.Solution` (n_iter: value-iteration steps)
+    stats : ``bellman_residual`` (max_k |V(x_k) - Q(x_k) - W(u) - V(F(x_k, u))| at the final
+        weights, u the actor output, over the training states), ``actor_fit_residual`` (max
+        abs error of the actor least-squares fit to the pointwise minimizers in the last
+        iteration; 0 for ``actor="gradient"``, which has no pointwise targets),
+        ``final_change`` (max |dW_V| of the last iteration), ``min_value`` (min_k V(x_k)),
+        ``critic_condition`` and ``actor_condition`` (condition numbers of the equilibrated
+        regressors; NaN where not formed)
     """
 
     W_V: FloatArray
     W_A: FloatArray
-    converged: bool
-    n_iter: int
     W_V_history: FloatArray
     W_A_history: FloatArray
-    bellman_residual: float
-    actor_fit_residual: float
-    message: str
     critic_basis: Basis
     actor_basis: Basis
     options: HDPOptions
 
-    def policy(self, x: ArrayLike) -> FloatArray:
-        """u = W_A^T sigma(x), batched: x (..., n) -> (..., m)."""
+    def policy(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """u = W_A^T sigma(x), batched: x (..., n) -> (..., m); ``t`` is ignored."""
         return self.actor_basis(x) @ self.W_A
 
-    def value(self, x: ArrayLike) -> FloatArray:
-        """V(x) = W_V^T phi(x), batched: x (..., n) -> (...)."""
+    def value(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """V(x) = W_V^T phi(x), batched: x (..., n) -> (...); ``t`` is ignored."""
         return self.critic_basis(x) @ self.W_V
+
+    def _casadi_n_states(self) -> int:
+        return int(self.actor_basis.n_inputs)
+
+    def _casadi_policy(self, x: Any, t: Any) -> Any:
+        from adpkit._casadi import require_casadi
+
+        ca = require_casadi()
+        return ca.DM(self.W_A).T @ self.actor_basis.casadi(x)
 
 
 class _Model:
     """F(x, u) and G(x, u) = dF/du from a DT system or from an identified model."""
 
     def __init__(self, model: Any) -> None:
-        if isinstance(model, DiscreteTimeSystem):
-            self.F: Callable[[FloatArray, FloatArray], FloatArray] = model.step
-            self.G: Callable[[FloatArray, FloatArray], FloatArray] = (
-                lambda x, u: np.broadcast_to(
-                    model.g(x), x.shape[:-1] + (model.n_states, model.n_inputs)
-                )
-            )
-        else:
+        self.system = model if isinstance(model, DiscreteTimeSystem) else None
+        if self.system is None:
             step = getattr(model, "x_next", None) or getattr(model, "predict", None)
             g_hat = getattr(model, "g_hat", None)
             if not (callable(step) and callable(g_hat)):
@@ -138,13 +190,28 @@ class _Model:
                     "model must be a DiscreteTimeSystem or provide x_next(x, u) (or predict(x, u)) "
                     f"and g_hat(x, u); got {type(model).__name__}"
                 )
-            self.F, self.G = step, g_hat
+            self._step, self._g_hat = step, g_hat
         try:
             self.n, self.m = int(model.n_states), int(model.n_inputs)
         except AttributeError as exc:
             raise InvalidParameterError(
                 f"model must have n_states and n_inputs attributes; {type(model).__name__} has not"
             ) from exc
+
+    def F(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        """x_{k+1} = F(x, u), batched."""
+        if self.system is not None:
+            return self.system.step(x, u)
+        return self._step(x, u)  # type: ignore[no-any-return]
+
+    def G(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        """dF/du (..., n, m): g(x) of a control-affine system, else the model's g_hat(x, u)."""
+        if self.system is not None:
+            return np.broadcast_to(self.system.g(x), x.shape[:-1] + (self.n, self.m))
+        return self._g_hat(x, u)  # type: ignore[no-any-return]
+
+
+_COST_METHODS = ("state_cost", "input_cost", "input_cost_gradient", "greedy_control", "R")
 
 
 def hdp(
@@ -154,21 +221,13 @@ def hdp(
     actor_basis: Basis,
     training_states: ArrayLike,
     *,
-    max_iter: int = 300,
-    tol: float = 1e-11,
-    actor: ActorUpdate = "minimize",
-    alpha: float = 0.01,
-    actor_iter: int = 2000,
-    actor_tol: float = 1e-10,
-    u_bounds: tuple[float, float] | None = None,
-    n_grid: int = 41,
-    newton_iter: int = 30,
+    options: HDPOptions | None = None,
     W_V0: ArrayLike | None = None,
     W_A0: ArrayLike | None = None,
     equilibrium: ArrayLike | None = None,
-    divergence_bound: float = 1e12,
-    actor_interpolation: bool = True,
-) -> HDPResult:
+    throw: bool = True,
+    **option_keywords: Any,
+) -> HDPSolution:
     """HDP / value iteration with a critic and an actor basis (module docstring, eqs. 13-19).
 
     Parameters
@@ -176,66 +235,46 @@ def hdp(
     model : a :class:`~adpkit.DiscreteTimeSystem` (known dynamics, F = f + g u, G = g) or an
         object with ``n_states``, ``n_inputs``, ``x_next(x, u)`` (or ``predict``) and
         ``g_hat(x, u)`` -> (..., n, m), e.g. :meth:`adpkit.learners.identifier.NNIdentifier.model`.
-    cost : quadratic cost with ``state_cost``, ``input_cost``, ``solve_R`` and ``R``
-        (:class:`~adpkit.QuadraticCost`).
+    cost : running cost Q(x) + W(u) with ``state_cost``, ``input_cost``,
+        ``input_cost_gradient``, ``greedy_control`` and ``R``: :class:`~adpkit.QuadraticCost`
+        or :class:`~adpkit.TanhSaturatedCost`.
     critic_basis : phi, ``n_inputs == n_states`` (S0-05: 15 even monomials of orders 2, 4, 6).
     actor_basis : sigma, ``n_inputs == n_states`` (S0-05: 12 odd monomials of orders 1, 3, 5).
-    training_states : (N, n) mesh or sampled states of the training region Omega; Omega must
-        contain the equilibrium (per-axis min <= x_e <= max).
-    max_iter, tol : outer value iterations and the stopping rule on W_V.
-    actor : ``"minimize"`` (bounded pointwise minimization + least squares) or ``"gradient"``
-        (normalized gradient loop (19) with rate ``alpha``, at most ``actor_iter`` inner steps,
-        stopping when max |e_a| <= ``actor_tol``).
-    u_bounds : (low, high) box for the pointwise minimization (III note 3: the 6th-order critic
-        is unbounded below outside Omega, so a wide box lets the minimizer push F(x, u) out of
-        Omega, and the iteration diverges). Default: +-4 max_k ||x_k||_inf (not in the source;
-        +-2 on [-0.5, 0.5]^2, where the optimal |u| of the examples stays below 1.1).
-    n_grid : grid points of the m = 1 seed search over ``u_bounds``; 0 disables the grid, so
-        Newton starts from the previous actor output only.
-    newton_iter : projected Newton iterations of the pointwise minimization.
-    W_V0, W_A0 : initial weights (default zeros, V_0 = 0 as in S0-05 step 1).
+    training_states : (N, n) mesh or sampled states of the training region Omega (N >= 1);
+        Omega must contain the equilibrium (per-axis min <= x_e <= max).
+    options : an :class:`HDPOptions`; its fields may also be given as keywords
+        (``max_iter=50``), which override ``options``.
+    W_V0, W_A0 : initial weights, shapes (L_V,) and (L_A, m) ((L_A,) when m = 1); default
+        zeros (V_0 = 0 as in S0-05 step 1).
     equilibrium : x_e (default 0).
-    divergence_bound : weights beyond this (or NaN) raise :class:`DivergenceError`.
-    actor_interpolation : ``actor="gradient"`` with m = 1 only: evaluate the model term of the
-        action error (18) through a per-state Chebyshev interpolant in u on ``u_bounds``
-        (accepted at relative accuracy 1e-13, else exact evaluation), which makes the inner
-        loop (19) much cheaper; the iterates agree with ``False`` to rounding level.
+    throw : raise the error of a failed status (DIVERGED, NOT_EXCITED, INACCURATE) and warn
+        on MAX_ITER (True), or return the solution with that status (False).
 
     Returns
     -------
-    HDPResult
+    HDPSolution
 
     Raises
     ------
     ShapeError
-        Basis input size or training-state shape that does not match the model.
+        Basis input size, initial weights or training-state shape that do not match.
     InvalidParameterError
-        A training region that does not contain the equilibrium, a bad option value.
+        An empty training set, a region that does not contain the equilibrium, a bad option.
     InsufficientExcitationError
-        Too few / degenerate training states for the critic or actor least squares.
+        (``throw=True``) Too few / degenerate training states for the critic or actor fit.
     DivergenceError
-        Non-finite or exploding weights.
+        (``throw=True``) Non-finite or exploding weights.
+    InaccurateSolutionError
+        (``throw=True``) Converged, but a check of the answer failed (module docstring).
     """
-    opts = HDPOptions(
-        max_iter=int(max_iter), tol=check_positive("tol", tol), actor=actor,
-        alpha=check_positive("alpha", alpha), actor_iter=int(actor_iter),
-        actor_tol=check_positive("actor_tol", actor_tol), u_bounds=u_bounds,
-        n_grid=int(n_grid), newton_iter=int(newton_iter),
-        divergence_bound=check_positive("divergence_bound", divergence_bound),
-        actor_interpolation=bool(actor_interpolation),
-    )
-    check_option("actor", actor, ("minimize", "gradient"))
-    bad_grid = opts.n_grid == 1 or opts.n_grid < 0
-    if opts.max_iter < 1 or opts.actor_iter < 1 or opts.newton_iter < 0 or bad_grid:
-        raise InvalidParameterError(
-            "need max_iter >= 1, actor_iter >= 1, newton_iter >= 0 and n_grid = 0 or >= 2; got "
-            f"{max_iter}, {actor_iter}, {newton_iter}, {n_grid}"
-        )
+    opts = resolve_options(HDPOptions, options, option_keywords)
     mdl = _Model(model)
     n, m = mdl.n, mdl.m
     X = as_float_array("training_states", training_states, ndim=2)
     if X.shape[1] != n:
         raise ShapeError(f"training_states must have shape (N, {n}), got {X.shape}")
+    if X.shape[0] == 0:
+        raise InvalidParameterError("training_states is empty: need at least one state (N >= 1)")
     for name, basis in (("critic_basis", critic_basis), ("actor_basis", actor_basis)):
         if not isinstance(basis, Basis):
             raise InvalidParameterError(f"{name} must be a Basis, got {type(basis).__name__}")
@@ -243,6 +282,12 @@ def hdp(
             raise ShapeError(
                 f"{name} takes {basis.n_inputs} inputs but the model has n_states = {n}"
             )
+    missing = [a for a in _COST_METHODS if not hasattr(cost, a)]
+    if missing:
+        raise InvalidParameterError(
+            f"cost must provide {', '.join(_COST_METHODS)} (QuadraticCost or TanhSaturatedCost);"
+            f" {type(cost).__name__} lacks {', '.join(missing)}"
+        )
     if cost.n_inputs != m or cost.n_states != n:
         raise ShapeError(
             f"cost is for (n, m) = ({cost.n_states}, {cost.n_inputs}) but the model has ({n}, {m})"
@@ -258,14 +303,11 @@ def hdp(
             f"the training region must contain the equilibrium x_e = {x_e.tolist()}, but axis "
             f"{i + 1} of training_states spans [{lo_x[i]:.4g}, {hi_x[i]:.4g}]"
         )
-
+    L_V, L_A = critic_basis.n_features, actor_basis.n_features
+    W_V = _initial("W_V0", W_V0, (L_V,), np.zeros(L_V))
+    W_A = _initial("W_A0", W_A0, (L_A, m), np.zeros((L_A, m)))
+    lo_u, hi_u = _u_box(opts.u_bounds, X, m, cost)
     Phi, Sig = critic_basis(X), actor_basis(X)
-    Phi_pinv = _pinv_full_rank("critic", Phi)
-    Sig_pinv = _pinv_full_rank("actor", Sig) if actor == "minimize" else None
-    L_V, L_A = Phi.shape[1], Sig.shape[1]
-    W_V = np.zeros(L_V) if W_V0 is None else as_float_array("W_V0", W_V0).reshape(L_V)
-    W_A = np.zeros((L_A, m)) if W_A0 is None else as_float_array("W_A0", W_A0).reshape(L_A, m)
-    lo_u, hi_u = _u_box(u_bounds, X, m)
     Qx = cost.state_cost(X)
 
     def critic_target(W: FloatArray, U: FloatArray) -> FloatArray:
@@ -273,86 +315,143 @@ def hdp(
         return Qx + cost.input_cost(U) + critic_basis(mdl.F(X, U)) @ W
 
     W_V_hist, W_A_hist = [W_V.copy()], [W_A.copy()]
-    converged, message, fit_res = False, "", 0.0
-    for i in progress(range(1, opts.max_iter + 1), total=opts.max_iter, desc="HDP"):
-        if actor == "minimize":
-            U0 = np.clip(Sig @ W_A, lo_u, hi_u)
-            U_star = _bounded_argmin(mdl, cost, critic_basis, W_V, X, Qx, U0, lo_u, hi_u, opts)
-            W_A = Sig_pinv @ U_star  # type: ignore[operator]
-            fit_res = float(np.max(np.abs(Sig @ W_A - U_star)))
-        else:
-            W_A = _gradient_actor(mdl, cost, critic_basis, W_V, X, Sig, W_A, opts, lo_u, hi_u)
-        W_V_new = Phi_pinv @ critic_target(W_V, Sig @ W_A)
-        if not (np.all(np.isfinite(W_V_new)) and np.all(np.isfinite(W_A))) or max(
-            np.max(np.abs(W_V_new)), np.max(np.abs(W_A))
-        ) > opts.divergence_bound:
-            raise DivergenceError(
-                f"HDP diverged at iteration {i}: max |W_V| = {np.max(np.abs(W_V_new)):.3g}, "
-                f"max |W_A| = {np.max(np.abs(W_A)):.3g} (bound {opts.divergence_bound:g})"
-            )
-        change = float(np.max(np.abs(W_V_new - W_V)))
-        W_V = W_V_new
-        W_V_hist.append(W_V.copy())
-        W_A_hist.append(W_A.copy())
-        if change <= opts.tol * max(1.0, float(np.max(np.abs(W_V)))):
-            converged = True
-            message = f"converged after {i} iterations (max |dW_V| = {change:.3g})"
-            break
+    stats: dict[str, Any] = {"critic_condition": float("nan"), "actor_condition": float("nan"),
+                             "final_change": float("nan"), "actor_fit_residual": 0.0}
+
+    def solution(status: Status, message: str) -> HDPSolution:
+        return HDPSolution(
+            W_V=W_V_hist[-1], W_A=W_A_hist[-1], W_V_history=np.array(W_V_hist),
+            W_A_history=np.array(W_A_hist), critic_basis=critic_basis,
+            actor_basis=actor_basis, options=opts, status=status, message=message,
+            n_iter=len(W_V_hist) - 1, stats=stats,
+        )
+
+    hint = "use more (or more spread) training states, or fewer basis functions"
+    status = Status.MAX_ITER
+    try:
+        Phi_pinv, stats["critic_condition"] = full_rank_pinv(
+            Phi, what="hdp critic least squares (eq. 17)", rtol=opts.rank_rtol, hint=hint)
+        Sig_pinv = None
+        if opts.actor == "minimize":
+            Sig_pinv, stats["actor_condition"] = full_rank_pinv(
+                Sig, what="hdp actor least squares", rtol=opts.rank_rtol, hint=hint)
+        for i in progress(range(1, opts.max_iter + 1), total=opts.max_iter, desc="HDP"):
+            if Sig_pinv is not None:
+                U0 = np.clip(Sig @ W_A, lo_u, hi_u)
+                U_star = _bounded_argmin(mdl, cost, critic_basis, W_V, X, Qx, U0, lo_u, hi_u,
+                                         opts)
+                W_A = Sig_pinv @ U_star
+                stats["actor_fit_residual"] = float(np.max(np.abs(Sig @ W_A - U_star)))
+            else:
+                W_A = _gradient_actor(mdl, cost, critic_basis, W_V, X, Sig, W_A, opts, lo_u,
+                                      hi_u)
+            W_V_new = Phi_pinv @ critic_target(W_V, Sig @ W_A)
+            if not (np.all(np.isfinite(W_V_new)) and np.all(np.isfinite(W_A))) or max(
+                np.max(np.abs(W_V_new)), np.max(np.abs(W_A))
+            ) > opts.divergence_bound:
+                raise DivergenceError(
+                    f"HDP diverged at iteration {i}: max |W_V| = {np.max(np.abs(W_V_new)):.3g}, "
+                    f"max |W_A| = {np.max(np.abs(W_A)):.3g} (bound {opts.divergence_bound:g})"
+                )
+            change = float(np.max(np.abs(W_V_new - W_V)))
+            stats["final_change"] = change
+            W_V = W_V_new
+            W_V_hist.append(W_V.copy())
+            W_A_hist.append(W_A.copy())
+            if change <= opts.tol * max(1.0, float(np.max(np.abs(W_V)))):
+                status = Status.SUCCESS
+                break
+    except (DivergenceError, InsufficientExcitationError) as exc:
+        if throw:
+            raise
+        return solution(status_of(exc) or Status.DIVERGED, str(exc))
+    V = Phi @ W_V
+    stats["bellman_residual"] = float(np.max(np.abs(V - critic_target(W_V, Sig @ W_A))))
+    stats["min_value"] = float(np.min(V))
     n_iter = len(W_V_hist) - 1
-    if not converged:
+    if status is Status.MAX_ITER:
         message = (
-            f"not converged after {opts.max_iter} iterations: max |dW_V| = {change:.3g} "
-            f"> tol {opts.tol:g} (relative)"
+            f"hdp not converged after {opts.max_iter} iterations: max |dW_V| = "
+            f"{stats['final_change']:.3g} > tol {opts.tol:g} (relative)"
         )
-        warnings.warn(f"hdp: {message}", ConvergenceWarning, stacklevel=2)
-    U = Sig @ W_A
-    bellman = float(np.max(np.abs(Phi @ W_V - critic_target(W_V, U))))
-    return HDPResult(
-        W_V=W_V, W_A=W_A, converged=converged, n_iter=n_iter,
-        W_V_history=np.array(W_V_hist), W_A_history=np.array(W_A_hist),
-        bellman_residual=bellman, actor_fit_residual=fit_res, message=message,
-        critic_basis=critic_basis, actor_basis=actor_basis, options=opts,
-    )
+    else:
+        status, message = _check_answer(V, stats, n_iter)
+    return finish(solution(status, message), throw)
 
 
-def _pinv_full_rank(which: str, M: FloatArray) -> FloatArray:
-    """Pseudo-inverse of the (N, L) regressor; rank < L means the LS problem is not determined."""
-    N, L = M.shape
-    s = np.linalg.svd(M, compute_uv=False)
-    if N < L or s[-1] <= 1e-12 * max(s[0], 1e-300):
-        raise InsufficientExcitationError(
-            f"the {which} least squares needs {L} independent features over the training states, "
-            f"but the (N, L) = ({N}, {L}) regressor has smallest singular value "
-            f"{(s[-1] if s.size else 0.0):.3g} (largest {(s[0] if s.size else 0.0):.3g}); "
-            "use more (or more spread) training states"
+def _check_answer(V: FloatArray, stats: dict[str, Any], n_iter: int) -> tuple[Status, str]:
+    """The cheap checks of a converged HDP (module docstring): finite residual, V >= 0."""
+    done = f"converged after {n_iter} iterations (max |dW_V| = {stats['final_change']:.3g})"
+    if not np.isfinite(stats["bellman_residual"]):
+        return Status.INACCURATE, (
+            f"hdp {done}, but the Bellman residual on the training states is not finite (the "
+            "actor output leaves the cost's input domain or the model returns NaN/inf)"
         )
-    return np.asarray(np.linalg.pinv(M), dtype=float)
+    v_max = float(np.max(V))
+    if stats["min_value"] < -VALUE_SIGN_RTOL * max(1.0, v_max):
+        return Status.INACCURATE, (
+            f"hdp {done}, but the critic is negative on the training states (min V = "
+            f"{stats['min_value']:.3g}, max V = {v_max:.3g}) although the running cost is >= 0; "
+            "the critic basis cannot represent V on this region"
+        )
+    return Status.SUCCESS, done
 
 
-def _u_box(u_bounds: tuple[float, float] | None, X: FloatArray, m: int) -> tuple[Any, Any]:
+def _initial(name: str, value: ArrayLike | None, shape: tuple[int, ...],
+             default: FloatArray) -> FloatArray:
+    """An initial weight array of ``shape`` ((L, 1) also from (L,)); ShapeError naming it."""
+    if value is None:
+        return default
+    W = as_float_array(name, value).copy()
+    if W.shape != shape and not (len(shape) == 2 and shape[1] == 1 and W.shape == shape[:1]):
+        raise ShapeError(f"{name} must have shape {shape} (the basis sizes), got {W.shape}")
+    return W.reshape(shape)
+
+
+#: relative step of the central differences of the Newton Hessian in :func:`_bounded_argmin`
+_FD_STEP = 1e-5
+
+
+def _u_box(
+    u_bounds: tuple[float, float] | None, X: FloatArray, m: int, cost: Any
+) -> tuple[FloatArray, FloatArray]:
+    """The minimization box [lo, hi] (m,) (see :class:`HDPOptions` ``u_bounds``).
+
+    For a cost with input bounds a (``cost.bounds``, e.g. :class:`~adpkit.TanhSaturatedCost`,
+    whose W(u) is finite only on |u_i| < a_i) the box is intersected with
+    |u_i| <= a_i - 2 h(a_i), h(u) = 1e-5 (1 + |u|) the Hessian difference step, so every
+    point the minimizer evaluates lies in the domain of W and of its gradient.
+    """
     if u_bounds is None:
         b = 4.0 * max(float(np.max(np.abs(X))), 1e-3)
-        return np.full(m, -b), np.full(m, b)
-    lo = np.broadcast_to(np.asarray(u_bounds[0], float), (m,))
-    hi = np.broadcast_to(np.asarray(u_bounds[1], float), (m,))
-    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
-        raise InvalidParameterError(f"u_bounds must be finite with low < high, got {u_bounds!r}")
+        lo, hi = np.full(m, -b), np.full(m, b)
+    else:
+        lo, hi = np.full(m, float(u_bounds[0])), np.full(m, float(u_bounds[1]))
+    a = getattr(cost, "bounds", None)
+    if a is not None:
+        a = np.broadcast_to(np.asarray(a, dtype=float), (m,))
+        inner = a - 2.0 * _FD_STEP * (1.0 + a)
+        lo, hi = np.maximum(lo, -inner), np.minimum(hi, inner)
+        if not np.all(lo < hi):
+            raise InvalidParameterError(
+                f"u_bounds {u_bounds!r} do not meet the cost's input domain |u| < {a.tolist()}"
+            )
     return lo, hi
 
 
 def _objective_gradient(
     mdl: _Model, cost: Any, critic: Basis, W_V: FloatArray, X: FloatArray, U: FloatArray
 ) -> FloatArray:
-    """d/du [u^T R u + V(F(x, u))] = 2 R u + G^T dphi^T(F) W_V, shape (..., m)."""
+    """d/du [W(u) + V(F(x, u))] = dW/du + G^T dphi^T(F) W_V, shape (..., m)."""
     dV = critic.value_gradient(W_V, mdl.F(X, U))
-    return 2.0 * U @ cost.R + np.einsum("...ij,...i->...j", mdl.G(X, U), dV)
+    return cost.input_cost_gradient(U) + np.einsum("...ij,...i->...j", mdl.G(X, U), dV)
 
 
 def _bounded_argmin(
     mdl: _Model, cost: Any, critic: Basis, W_V: FloatArray, X: FloatArray, Qx: FloatArray,
     U0: FloatArray, lo: FloatArray, hi: FloatArray, opts: HDPOptions,
 ) -> FloatArray:
-    """Batched argmin_{lo <= u <= hi} Q(x) + u^T R u + V(F(x, u)) (III notes 3 and 5).
+    """Batched argmin_{lo <= u <= hi} Q(x) + W(u) + V(F(x, u)) (III notes 3 and 5).
 
     For m = 1 (and ``n_grid >= 2``) the start is the best of ``n_grid`` points of [lo, hi] and
     the previous actor output ``U0``; then projected Newton steps (Hessian by central
@@ -380,7 +479,7 @@ def _bounded_argmin(
     eye = np.eye(m)
     for _ in range(opts.newton_iter):
         grad = _objective_gradient(mdl, cost, critic, W_V, X, U)
-        h = 1e-5 * (1.0 + np.abs(U))
+        h = _FD_STEP * (1.0 + np.abs(U))
         H = np.empty((N, m, m))
         for j in range(m):  # m central differences of the analytic gradient
             e = eye[j] * h[:, j : j + 1]
@@ -418,7 +517,9 @@ def _gradient_actor(
 ) -> FloatArray:
     """Inner loop j of eqs. (18)-(19), summed over the training states (batched).
 
-    e_a = u + h(x, u) with h(x, u) = 1/2 R^-1 G^T(x, u) dphi^T(F(x, u))/dx W_V (eq. 18). For
+    e_a = u + h(x, u) with h(x, u) = -greedy_control(G(x, u), dphi^T(F(x, u))/dx W_V), i.e.
+    1/2 R^-1 G^T dphi^T/dx W_V for the quadratic cost (eq. 18) and its tanh form for the
+    saturated cost (the cost object computes it). For
     m = 1 and ``opts.actor_interpolation``, h(x_k, .) is replaced on [lo_u, hi_u] by its
     Chebyshev interpolant per training state (built once per call, see :func:`_chebyshev_h`),
     so an inner step costs two small matrix products and a Clenshaw sum instead of model and
@@ -427,7 +528,7 @@ def _gradient_actor(
 
     def h(XX: FloatArray, U: FloatArray) -> FloatArray:
         dV = critic.value_gradient(W_V, mdl.F(XX, U))
-        return 0.5 * cost.solve_R(np.einsum("...ij,...i->...j", mdl.G(XX, U), dV))
+        return -np.asarray(cost.greedy_control(mdl.G(XX, U), dV), dtype=float)
 
     S_norm = Sig / (1.0 + np.sum(Sig * Sig, axis=1))[:, None]
     interp = None

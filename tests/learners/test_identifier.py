@@ -53,7 +53,7 @@ def test_fit_equals_streamed_updates(rng):
     errs = []
     for _ in range(2):
         for k in range(len(X)):
-            st = ident.update(st, X[k], U[k], Xn[k])
+            st = ident.update(st, (X[k], U[k], Xn[k]))
             errs.append(st.x_tilde)
     np.testing.assert_allclose(fit.state.W, st.W, rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(fit.x_tilde, np.array(errs), rtol=1e-13, atol=1e-15)
@@ -65,14 +65,14 @@ def test_robust_term_only_within_an_episode(rng):
     ident = NNIdentifier.random(2, 1, rng, n_hidden=4, lambda0=1.0)
     st = ident.init(W0=rng.uniform(-1, 1, (5, 2)))
     x0, u = np.array([0.1, 0.2]), np.array([0.3])
-    st1 = ident.update(st, x0, u, np.array([0.5, -0.5]))
+    st1 = ident.update(st, (x0, u, np.array([0.5, -0.5])))
     # continuing the episode: x_hat = W^T sigma + lambda x_tilde / (x_tilde^T x_tilde + C_s)
     xt = st1.x_tilde
     pred = ident.predict(st1, [0.5, -0.5], u) + st1.lam * xt / (xt @ xt + 1.0)
-    st2 = ident.update(st1, [0.5, -0.5], u, [0.0, 0.0])
+    st2 = ident.update(st1, ([0.5, -0.5], u, [0.0, 0.0]))
     np.testing.assert_allclose(st2.x_tilde, -pred, atol=1e-14)
     # a jump to another state starts a new episode: no robust term
-    st3 = ident.update(st1, [0.4, 0.4], u, [0.0, 0.0])
+    st3 = ident.update(st1, ([0.4, 0.4], u, [0.0, 0.0]))
     np.testing.assert_allclose(st3.x_tilde, -ident.predict(st1, [0.4, 0.4], u), atol=1e-14)
 
 
@@ -130,7 +130,7 @@ def test_bad_input(rng):
     with pytest.raises(ShapeError, match="X_next of shape"):
         ident.fit(np.zeros((5, 2)), np.zeros((5, 1)), np.zeros((4, 2)))
     with pytest.raises(ShapeError, match=r"u_k must have shape"):
-        ident.update(ident.init(), [0, 0], [0, 0], [0, 0])
+        ident.update(ident.init(), ([0, 0], [0, 0], [0, 0]))
     with pytest.raises(InvalidParameterError, match="C_s"):
         NNIdentifier.random(2, 1, rng, C_s=0.0)
 
@@ -150,7 +150,7 @@ def test_lstsq_recovers_teacher_weights_and_rejects_bad_use(rng):
     assert np.all(fit.lam == 0.3) and fit.x_tilde.shape == (300, 2)
     with pytest.raises(InvalidParameterError, match="n_epochs must be 1"):
         ident.fit(X, U, Xn, method="lstsq", n_epochs=3)
-    with pytest.raises(InsufficientExcitationError, match="at least as many samples as features"):
+    with pytest.raises(InsufficientExcitationError, match="5 samples for 11 unknowns"):
         ident.fit(X[:5], U[:5], Xn[:5], method="lstsq")
     with pytest.raises(UnknownOptionError, match="valid values are"):
         ident.fit(X, U, Xn, method="newton")

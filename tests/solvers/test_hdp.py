@@ -43,7 +43,7 @@ def test_c1_known_dynamics_returns_dare(make):
     assert np.max(np.abs(res.W_V[3:])) < C1_TOL
     np.testing.assert_allclose(res.W_A[:2, 0], -sol.K[0], atol=C1_TOL)
     assert np.max(np.abs(res.W_A[2:])) < C1_TOL
-    assert res.bellman_residual < 1e-9
+    assert res.stats["bellman_residual"] < 1e-9
     # policy is batched: (..., n) -> (..., m)
     x = np.random.default_rng(0).uniform(-1, 1, (3, 4, 2))
     np.testing.assert_allclose(res.policy(x), -(x @ sol.K.T), atol=1e-8)
@@ -80,7 +80,7 @@ def test_nonlinear_example2_quadratic_part_near_linearized_dare():
     np.testing.assert_allclose(res.W_V[:3], QuadraticBasis(2).weights_from_P(sol.P), atol=5e-3)
     np.testing.assert_allclose(res.W_A[:2, 0], -sol.K[0], atol=5e-3)
     # the final weights satisfy the Bellman equation on the mesh up to the basis error
-    assert res.bellman_residual < 1e-3
+    assert res.stats["bellman_residual"] < 1e-3
 
 
 def test_bounded_argmin_matches_scipy_pointwise():
@@ -163,9 +163,10 @@ def test_bad_input():
         hdp(sys, COST, CRITIC, ACTOR, np.zeros((10, 3)))
     with pytest.raises(InvalidParameterError, match="must contain the equilibrium"):
         hdp(sys, COST, CRITIC, ACTOR, X + 1.0)
-    with pytest.raises(InsufficientExcitationError, match="critic least squares needs 15"):
+    with pytest.raises(InsufficientExcitationError,
+                       match=r"critic least squares \(eq. 17\): 10 samples for 15 unknowns"):
         hdp(sys, COST, CRITIC, ACTOR, X[::12][:10])
-    with pytest.raises(UnknownOptionError, match="valid values are"):
+    with pytest.raises(UnknownOptionError, match="HDPOptions.actor must be one of 'minimize'"):
         hdp(sys, COST, CRITIC, ACTOR, X, actor="newton")
     with pytest.raises(InvalidParameterError, match="x_next"):
         hdp(object(), COST, CRITIC, ACTOR, X)
