@@ -43,7 +43,8 @@ class Config:
     (K_error 0.018 at 30 units, scale 0.3), and many small-scale units keep the linear
     directions fast. ``identifier_method="lstsq"`` replaces the LMS passes by one batch least
     squares of w_s (not the paper's method); it needs a full-rank feature matrix, which the
-    100 units at scale 0.03 do not give (use e.g. ``n_hidden=30, input_scale=0.3`` with it)."""
+    100 units at scale 0.03 do not give (rank 82 of 101; use e.g. ``n_hidden=30,
+    input_scale=0.1`` with it)."""
 
     n_hidden: int = 100
     input_scale: float = 0.03
