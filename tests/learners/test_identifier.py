@@ -2,11 +2,22 @@
 batch fit equals streamed updates, g_hat equals d x_hat / du and matches the true g after
 training, the error decreases on offline example 1, and the error paths."""
 
+import pickle
+
 import numpy as np
 import pytest
 
-from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
-from adpkit.learners.identifier import NNIdentifier
+import adpkit
+from adpkit import SigmoidLayerBasis, Solution, Status
+from adpkit.errors import (
+    DivergenceError,
+    InsufficientExcitationError,
+    InvalidParameterError,
+    NotAvailableError,
+    ShapeError,
+    UnknownOptionError,
+)
+from adpkit.learners.identifier import IdentifierOptions, NNIdentifier
 from adpkit.systems.base import numerical_jacobian
 from adpkit.systems.jagannathan import DierksOfflineNonlinear, offline_example1
 
@@ -120,8 +131,6 @@ def test_diverging_identifier_raises(rng):
 
 
 def test_bad_input(rng):
-    from adpkit.bases import SigmoidLayerBasis
-
     with pytest.raises(ShapeError, match="n \\+ m = 3 inputs"):
         NNIdentifier(SigmoidLayerBasis.random(2, 4, rng), 2, 1)
     ident = NNIdentifier.random(2, 1, rng, n_hidden=4)
@@ -138,8 +147,6 @@ def test_bad_input(rng):
 def test_lstsq_recovers_teacher_weights_and_rejects_bad_use(rng):
     """method='lstsq' (not the paper's rule): on data of a teacher network with the same hidden
     layer (eps_s = 0) the batch fit returns the teacher's weights to rounding."""
-    from adpkit.errors import InsufficientExcitationError, UnknownOptionError
-
     ident = NNIdentifier.random(2, 1, rng, n_hidden=10, lambda0=0.3)
     W_star = rng.uniform(-0.5, 0.5, (11, 2))
     X, U = rng.uniform(-1, 1, (300, 2)), rng.uniform(-1, 1, (300, 1))
@@ -176,3 +183,110 @@ def test_lms_slope_bias_grows_with_input_scale():
     assert errs[0.3, "lms"] > 5 * errs[0.05, "lms"], errs
     assert errs[0.3, "lstsq"] < 0.2 * errs[0.3, "lms"], errs
     assert errs[0.05, "lstsq"] < 1e-3, errs
+
+
+# ----------------------------------------------------------------- issue 8: the contract
+def _teacher_data(ident, rng, T=60):
+    X, U = rng.uniform(-1, 1, (T, 2)), rng.uniform(-1, 1, (T, 1))
+    W_star = rng.uniform(-0.5, 0.5, (ident.basis.n_features, 2))
+    return X, U, ident.predict(W_star, X, U)
+
+
+def test_options_object_keywords_and_rng():
+    opts = IdentifierOptions(alpha_s=0.05, C_s=2.0)
+    a = NNIdentifier.random(2, 1, 5, n_hidden=4, options=opts)
+    b = NNIdentifier.random(2, 1, np.random.default_rng(5), n_hidden=4, alpha_s=0.05, C_s=2.0)
+    assert a.options == b.options == opts
+    np.testing.assert_array_equal(a.basis.V, b.basis.V)  # an int seed is default_rng(seed)
+    c = NNIdentifier(a.basis, 2, 1, options=opts, beta_s=0.0)  # keywords override options
+    assert c.options == IdentifierOptions(alpha_s=0.05, C_s=2.0, beta_s=0.0)
+    with pytest.raises(InvalidParameterError, match="rng must be a numpy.random.Generator"):
+        NNIdentifier.random(2, 1, None, n_hidden=4)
+    with pytest.raises(UnknownOptionError, match="unknown option.*'alpha'"):
+        NNIdentifier(a.basis, 2, 1, alpha=0.1)
+    with pytest.raises(InvalidParameterError, match="keywords instead of a mapping"):
+        NNIdentifier(a.basis, 2, 1, options={"alpha_s": 0.1})
+    with pytest.raises(InvalidParameterError, match="IdentifierOptions.divergence_bound"):
+        IdentifierOptions(divergence_bound=-1.0)
+
+
+def test_fit_is_a_solution_without_controller(rng, tmp_path):
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=6)
+    X, U, Xn = _teacher_data(ident, rng)
+    fit = ident.run(X, U, Xn, n_epochs=2)  # run is the protocol's name of fit
+    assert isinstance(fit, Solution) and fit.status is Status.SUCCESS
+    assert fit.n_iter == 120 and "120 updates" in fit.message
+    assert fit.stats["error_last_pass"] == pytest.approx(fit.error_norm[-60:].mean())
+    with pytest.raises(NotAvailableError):
+        fit.policy(X[0])
+    with pytest.raises(NotAvailableError):
+        fit.value(X[0])
+    fit.save(tmp_path / "fit.npz")
+    back = adpkit.load(tmp_path / "fit.npz")
+    np.testing.assert_array_equal(back.state.W, fit.state.W)
+    np.testing.assert_array_equal(back.model().x_next(X, U), fit.model().x_next(X, U))
+    again = pickle.loads(pickle.dumps(fit))
+    np.testing.assert_array_equal(again.model().g_hat(X, U), fit.model().g_hat(X, U))
+
+
+def test_divergence_raise_and_freeze(rng):
+    """on_divergence='raise': update raises, fit(throw=False) returns DIVERGED with the last
+    good state; 'freeze': update returns the state marked diverged and then leaves it alone;
+    fit ends DIVERGED either way (and raises DivergenceError with throw=True)."""
+    X, U, Xn = episodes(offline_example1(), rng, 20, 5)
+    for mode in ("raise", "freeze"):
+        ident = NNIdentifier.random(2, 1, 9, n_hidden=20, alpha_s=5.0, on_divergence=mode)
+        st, good = ident.init(), []
+        for k in range(len(X)):
+            try:
+                new = ident.update(st, (X[k], U[k], Xn[k]))
+            except DivergenceError:
+                assert mode == "raise"
+                break
+            if new.diverged:
+                assert mode == "freeze" and new.k == st.k
+                np.testing.assert_array_equal(new.W, st.W)
+                assert ident.update(new, (X[k + 1], U[k + 1], Xn[k + 1])) is new
+                break
+            st = new
+            good.append(st)
+        else:
+            pytest.fail("no divergence")
+        fit = ident.fit(X, U, Xn, n_epochs=5, throw=False)
+        assert fit.status is Status.DIVERGED and "identifier diverged at step" in fit.message
+        assert fit.state.diverged and fit.n_iter == st.k == len(good)
+        np.testing.assert_allclose(fit.state.W, st.W, rtol=1e-13)  # batched sigma(z)
+        assert fit.x_tilde.shape == (st.k, 2) and fit.lam.shape == (st.k + 1,)
+        with pytest.raises(DivergenceError, match="identifier diverged at step"):
+            ident.fit(X, U, Xn, n_epochs=5)
+
+
+def test_lstsq_not_excited_status(rng):
+    """method='lstsq' uses the full-rank rule of adpkit._linalg: collinear features (a
+    duplicated hidden unit) give NOT_EXCITED with throw=False; rank_rtol is that rule's
+    cut-off."""
+    base = SigmoidLayerBasis.random(3, 4, rng)
+    V = np.concatenate([base.V, base.V[:, :1]], axis=1)  # unit 5 = unit 1
+    b = np.concatenate([base.b, base.b[:1]])
+    ident = NNIdentifier(SigmoidLayerBasis(V, b, bias_unit=base.bias_unit), 2, 1)
+    L = ident.basis.n_features
+    X, U, Xn = _teacher_data(ident, rng)
+    fit = ident.fit(X, U, Xn, method="lstsq", throw=False)
+    assert fit.status is Status.NOT_EXCITED
+    assert f"rank {L - 1} but there are {L} unknowns" in fit.message
+    with pytest.raises(InsufficientExcitationError, match=f"rank {L - 1} but"):
+        ident.fit(X, U, Xn, method="lstsq")
+    ok = NNIdentifier(base, 2, 1).fit(X, U, Xn, method="lstsq")
+    assert ok.status is Status.SUCCESS and np.isfinite(ok.stats["condition"])
+    strict = NNIdentifier(base, 2, 1, rank_rtol=min(0.5, 2.0 / ok.stats["condition"]))
+    assert strict.fit(X, U, Xn, method="lstsq", throw=False).status is Status.NOT_EXCITED
+
+
+def test_bad_fit_and_update_arguments(rng):
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=4)
+    with pytest.raises(InvalidParameterError, match="X is empty"):
+        ident.fit(np.zeros((0, 2)), np.zeros((0, 1)), np.zeros((0, 2)))
+    with pytest.raises(InvalidParameterError, match="n_epochs must be an integer >= 1"):
+        ident.fit(np.zeros((3, 2)), np.zeros((3, 1)), np.zeros((3, 2)), n_epochs=2.5)
+    with pytest.raises(InvalidParameterError, match=r"data must be the transition"):
+        ident.update(ident.init(), ([0, 0], [0]))
