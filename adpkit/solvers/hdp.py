@@ -1,6 +1,7 @@
 r"""Heuristic dynamic programming (HDP, value iteration) for x_{k+1} = F(x_k, u_k).
 
-Problem (S0-01, gamma = 1): minimize V(x_0) = sum_k Q(x_k) + u_k^T R u_k subject to
+Problem (S0-01, gamma = 1): minimize V(x_0) = sum_k Q(x_k) + W(u_k) (W(u) = u^T R u for the
+quadratic cost, the tanh W of S1-09 for the saturated one) subject to
 x_{k+1} = F(x_k, u_k); F is either the true control-affine map f(x) + g(x) u (Al-Tamimi, Lewis &
 Abu-Khalaf, IEEE TSMC-B 38(4):943-949, 2008; S0-05b) or a trained NN identifier
 x_hat_{k+1} = w_s^T sigma(z_k) with g estimated by g_hat = dx_hat_{k+1}/du (Dierks, Thumati &
@@ -8,18 +9,18 @@ Jagannathan, Neural Networks 22 (2009) 851-860; S0-05, eqs. 13-19).
 
 Value iteration, V_0 = 0 (S0-05, steps 1-3):
 
-    u_i(x)     = argmin_u { Q(x) + u^T R u + V_i(F(x, u)) }                 (improvement)
-    V_{i+1}(x) = Q(x) + u_i^T R u_i + V_i(F(x, u_i(x)))                       (value update)
+    u_i(x)     = argmin_u { Q(x) + W(u) + V_i(F(x, u)) }                    (improvement)
+    V_{i+1}(x) = Q(x) + W(u_i) + V_i(F(x, u_i(x)))                            (value update)
 
 with V_i(x) = W_V^T phi(x) (critic basis) and u_i(x) = W_A^T sigma(x) (actor basis), eqs. (13)-(16).
 
-- Critic, eq. (17): W_V,i+1 = (sum phi phi^T)^-1 sum phi d,  d = Q(x) + u_hat^T R u_hat +
+- Critic, eq. (17): W_V,i+1 = (sum phi phi^T)^-1 sum phi d,  d = Q(x) + W(u_hat) +
   W_V,i^T phi(F(x, u_hat)), u_hat the actor output: the weighted-residual integral on a mesh (or
   on sampled states) is batch least squares.
 - Actor, two options:
   * ``actor="minimize"`` (default; S0-05b and section III note 3): at every training state the
     implicit DT control u = -1/2 R^-1 G^T dV_i/dx(F(x, u)) (III note 5) is found by a *bounded*
-    minimization of Q + u^T R u + V_i(F(x, u)) (a grid seed for m = 1, then projected Newton with
+    minimization of Q + W(u) + V_i(F(x, u)) (a grid seed for m = 1, then projected Newton with
     backtracking; no naive fixed point), followed by least squares for W_A.
   * ``actor="gradient"``: the normalized gradient loop (19) on the action error (18),
     e_a = W_A^T sigma(x) + 1/2 R^-1 G^T dphi^T(x_hat_{k+1})/dx W_V with x_hat_{k+1} the model
