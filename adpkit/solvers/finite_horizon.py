@@ -9,9 +9,11 @@ V(x(t0), t0) = phi(x(tf)) + int_{t0}^{tf} Q(x) + W(u) (- gamma^2 |d|^2) dt, and 
 
     -dV/dt = min_u max_d H(x, dV/dx, u, d),  H = dV/dx^T (f + g u + k d) + Q + W(u) - gamma^2 |d|^2,
 
-with V(x, tf) = phi(x). Saddle point: u* = -1/2 R^{-1} g^T dV/dx (quadratic W, eq. 5-6) or
-u* = -A tanh(R^{-1} g^T dV/dx / (2A)) (tanh W, eq. 23), d* = 1/(2 gamma^2) k^T dV/dx (S1-06).
-Unconstrained, H(x, u*, d*) = dV/dx^T f + Q - dV/dx^T ghat ghat^T dV/dx with
+with V(x, tf) = phi(x). The Hamiltonian, the saddle-point disturbance d* = 1/(2 gamma^2) k^T dV/dx
+(S1-06) and the greedy control (u* = -1/2 R^{-1} g^T dV/dx for quadratic W, eq. 5-6, or
+u* = -A tanh(R^{-1} g^T dV/dx / (2A)) for the tanh W, eq. 23) come from
+:mod:`adpkit.hamiltonian` and the cost objects. Unconstrained, H(x, u*, d*) has the closed form
+dV/dx^T f + Q - dV/dx^T ghat ghat^T dV/dx with
 
     ghat ghat^T = 1/4 g R^{-1} g^T - 1/(4 gamma^2) k k^T        (no disturbance: the first term).
 
@@ -32,19 +34,33 @@ M = grad(sigma) ghat ghat^T grad(sigma)^T, D = [Q(x_i)]. Constrained (25)-(27) r
 
     wdot = -(A^T A)^{-1} A^T [H(x_i, grad(sigma)(x_i)^T w, u*, d*)]_{i=1..p}.
 
-The ODE is integrated backward from w(tf) = the least-squares projection of phi on sigma.
+(A^T A)^{-1} A^T is computed by :func:`adpkit._linalg.full_rank_pinv`, the library's one
+full-rank rule (a rank-deficient A raises InsufficientExcitationError, whatever ``throw``
+says: the mesh is input). The ODE is integrated backward from w(tf) = the least-squares
+projection of phi on sigma.
 
-Right-hand sides. ``rhs="tensor"`` (unconstrained only): (A^T A)^{-1} A^T C(w) contracts the
-fixed 3-index tensor T_lab = sum_i [(A^T A)^{-1} A^T]_li M(x_i)_ab, computed once, so one
+Right-hand sides. ``rhs="tensor"`` (quadratic input cost only): (A^T A)^{-1} A^T C(w) contracts
+the fixed 3-index tensor T_lab = sum_i [(A^T A)^{-1} A^T]_li M(x_i)_ab, computed once, so one
 evaluation costs O(L^3) whatever the mesh size p. ``rhs="points"`` evaluates the Hamiltonian at
-every mesh point (O(p L n)); it is the form used with constrained inputs. Both agree to rounding.
+every mesh point (O(p L n)) with f, g, k and Q cached on the mesh; it is the form used with
+constrained inputs. Both agree to rounding.
 
-Backward escape (section III note 4): for a poor basis, mesh region, horizon or Q the weight ODE
-can blow up in backward time; that stops with :class:`~adpkit.errors.BackwardEscapeError`.
+Status (:class:`~adpkit.solution.Status`). ESCAPED when the weights leave ``escape_bound`` or the
+step size collapses before t0 (section III note 4: a poor basis, mesh region, horizon or Q makes
+the weight ODE blow up in backward time; :class:`~adpkit.errors.BackwardEscapeError` with
+``throw=True``, the partial solution on [t_escape, tf] with ``throw=False``); DIVERGED when the
+right-hand side is NaN or inf at w(tf) or the integrated weights are not finite (NaN in the
+problem data, not growth); SUCCESS otherwise. The HJB residual on held-out states and the
+terminal projection residual are reported in ``stats`` (no threshold).
+
+The stored weight history w(t) is the ODE solver's dense output re-expressed, step by step, as
+polynomials in a local time (:class:`PiecewisePolynomial`, exact to rounding), so the solution
+holds only arrays and pickles, saves and loads.
 """
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from bisect import bisect_right
@@ -56,12 +72,12 @@ from typing import Any, Literal
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from adpkit._linalg import full_rank_pinv
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import (
     as_float_array,
     as_symmetric,
     check_last_axis,
-    check_option,
     check_positive,
 )
 from adpkit.bases.base import Basis
@@ -70,13 +86,27 @@ from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import (
     AdpkitError,
-    BackwardEscapeError,
-    InsufficientExcitationError,
     InvalidParameterError,
+    NotAvailableError,
     ShapeError,
 )
+from adpkit.hamiltonian import hamiltonian, optimal_hamiltonian, saddle_point_disturbance
 from adpkit.mesh import halton_points
+from adpkit.options import Options, option, resolve_options
+from adpkit.solution import Solution, Status, finish
 from adpkit.systems.base import ContinuousTimeSystem
+
+__all__ = [
+    "FastFeedback",
+    "FiniteHorizonOptions",
+    "FiniteHorizonResult",
+    "PiecewisePolynomial",
+    "TerminalProjectionWarning",
+    "casadi_greedy_control",
+    "ghat_gram",
+    "hji_hamiltonian",
+    "solve_finite_horizon",
+]
 
 RhsKind = Literal["auto", "tensor", "points"]
 IvpMethod = Literal["RK45", "DOP853", "Radau", "LSODA", "BDF", "RK23"]
@@ -87,457 +117,44 @@ class TerminalProjectionWarning(UserWarning):
     """The terminal cost phi is not representable in the basis (projection residual large)."""
 
 
-# ----------------------------------------------------------------------------- options, result
+# ----------------------------------------------------------------------------- options
 @dataclass(frozen=True)
-class FiniteHorizonOptions:
+class FiniteHorizonOptions(Options):
     """Options of :func:`solve_finite_horizon`.
 
     Attributes
     ----------
-    rhs : "tensor" (precomputed 3-index tensor, unconstrained only), "points" (per mesh point)
+    rhs : "tensor" (precomputed 3-index tensor, quadratic cost only), "points" (per mesh point)
         or "auto" (tensor when possible)
     method, rtol, atol : scipy ``solve_ivp`` settings for the backward integration
     n_samples : number of sample times of the stored weight history on [t0, tf]
-    escape_bound : max |w_l| beyond which the ODE is declared escaped (BackwardEscapeError)
+    escape_bound : max |w_l| beyond which the ODE is declared escaped (status ESCAPED)
     projection_tol : relative residual ||A w(tf) - phi|| / ||phi|| above which the terminal
         cost counts as not representable
     on_unrepresentable : "warn" (TerminalProjectionWarning) or "raise" (InvalidParameterError)
     n_validation : number of held-out states (Halton points in the mesh bounding box) for the
         HJB residual; 0 to skip
     n_validation_times : number of times in [t0, tf] at which the residual is evaluated
-    rcond : relative singular-value cut-off for the mesh matrix A (rank check)
+    rank_rtol : relative singular-value cut-off of the rank check of the mesh matrix
+        A = [sigma(x_i)] (:func:`adpkit._linalg.full_rank_pinv`: singular values of the
+        column-equilibrated A below rank_rtol x the largest count as zero); None: the module
+        default max(p, L) eps
     """
 
     rhs: RhsKind = "auto"
     method: IvpMethod = "RK45"
-    rtol: float = 1e-8
-    atol: float = 1e-10
-    n_samples: int = 201
-    escape_bound: float = 1e6
-    projection_tol: float = 1e-6
+    rtol: float = option(1e-8, gt=0)
+    atol: float = option(1e-10, gt=0)
+    n_samples: int = option(201, ge=2)
+    escape_bound: float = option(1e6, gt=0)
+    projection_tol: float = option(1e-6, ge=0)
     on_unrepresentable: Literal["warn", "raise"] = "warn"
-    n_validation: int = 200
-    n_validation_times: int = 11
-    rcond: float = 1e-10
-
-    def __post_init__(self) -> None:
-        check_option("rhs", self.rhs, ("auto", "tensor", "points"))
-        check_option("method", self.method, ("RK45", "DOP853", "Radau", "LSODA", "BDF", "RK23"))
-        check_option("on_unrepresentable", self.on_unrepresentable, ("warn", "raise"))
-        check_positive("rtol", self.rtol)
-        check_positive("atol", self.atol)
-        check_positive("escape_bound", self.escape_bound)
-        if int(self.n_samples) < 2:
-            raise InvalidParameterError(f"n_samples must be >= 2, got {self.n_samples}")
+    n_validation: int = option(200, ge=0)
+    n_validation_times: int = option(11, ge=1)
+    rank_rtol: float | None = option(1e-10, gt=0, lt=1)
 
 
-@dataclass(frozen=True, eq=False)
-class FiniteHorizonResult:
-    """Time-varying NN weights w(t) of V(x, t) = w(t)^T sigma(x) and the feedback they define.
-
-    Attributes
-    ----------
-    t : (T,) increasing sample times on [t0, tf]
-    weights : (T, L) w(t) at the sample times
-    terminal_weights : (L,) w(tf), least-squares projection of phi
-    projection_residual : ||A w(tf) - phi(mesh)|| / ||phi(mesh)|| (0 when phi = 0)
-    hjb_residual_max, hjb_residual_rms : max and rms |e_L(x, t)| over held-out states and times
-    hjb_residual_relative : hjb_residual_rms / rms of the running cost Q(x) on the held-out states
-    rhs : "tensor" or "points", the right-hand side used
-    n_rhs_evaluations : right-hand-side evaluations of the backward integration
-    setup_seconds, solve_seconds : mesh matrices / tensor set-up, and the ODE integration
-    converged : True (a failed integration raises)
-    message : solver message
-    method : the ``solve_ivp`` method of the backward integration
-    """
-
-    t: FloatArray
-    weights: FloatArray
-    terminal_weights: FloatArray
-    projection_residual: float
-    hjb_residual_max: float
-    hjb_residual_rms: float
-    hjb_residual_relative: float
-    rhs: str
-    n_rhs_evaluations: int
-    setup_seconds: float
-    solve_seconds: float
-    converged: bool
-    message: str
-    problem: _Problem = field(repr=False)
-    dense: Any = field(repr=False)
-    method: str = "RK45"
-
-    @property
-    def t0(self) -> float:
-        return float(self.t[0])
-
-    @property
-    def t_final(self) -> float:
-        return float(self.t[-1])
-
-    @property
-    def basis(self) -> Basis:
-        return self.problem.basis
-
-    def weights_at(self, t: float) -> FloatArray:
-        """w(t) by dense interpolation of the ODE solution, (L,); t is clipped to [t0, tf]."""
-        tc = min(max(float(t), self.t0), self.t_final)
-        return np.asarray(self.dense(tc), dtype=float)
-
-    def value(self, x: ArrayLike, t: float) -> FloatArray:
-        """V_L(x, t) = w(t)^T sigma(x), shape (...)."""
-        return self.problem.basis(x) @ self.weights_at(t)
-
-    def value_gradient(self, x: ArrayLike, t: float) -> FloatArray:
-        """dV_L/dx = grad(sigma)(x)^T w(t), shape (..., n)."""
-        return self.problem.basis.value_gradient(self.weights_at(t), x)
-
-    def control(self, x: ArrayLike, t: float) -> FloatArray:
-        """Feedback u(x, t): eq. (14) (quadratic W) or eq. (23) (tanh W); shape (..., m)."""
-        x = np.asarray(x, dtype=float)
-        return self.problem.cost.greedy_control(self.problem.system.g(x),
-                                                self.value_gradient(x, t))
-
-    @cached_property
-    def fast_feedback(self) -> FastFeedback:
-        """The precomputed evaluator of u(x, t) (built on first use): ``fast_feedback(x, t)``.
-
-        Same values as :meth:`control` to rounding, batched over x and t; see
-        :class:`FastFeedback`.
-        """
-        return FastFeedback(self)
-
-    def disturbance(self, x: ArrayLike, t: float) -> FloatArray:
-        """Worst disturbance d*(x, t) = 1/(2 gamma^2) k(x)^T dV/dx (HJI only), shape (..., q)."""
-        if self.problem.gamma is None:
-            raise InvalidParameterError("disturbance() needs an HJI problem (gamma given)")
-        x = np.asarray(x, dtype=float)
-        k = self.problem.system.k(x)
-        return np.einsum("...iq,...i->...q", k, self.value_gradient(x, t)) / (
-            2.0 * self.problem.gamma**2
-        )
-
-    def closed_loop_cost(
-        self,
-        x0: ArrayLike,
-        *,
-        n_samples: int = 301,
-        rtol: float = 1e-8,
-        atol: float = 1e-10,
-        fast: bool = False,
-    ) -> tuple[FloatArray, Any]:
-        """Cost phi(x(tf)) + int Q + W dt of the NN feedback u(x, t) from x0 (n,) or (B, n).
-
-        Integrated with :func:`adpkit.simulate.simulate_ct` (no disturbance). Returns the cost
-        (scalar or (B,)) and the :class:`~adpkit.simulate.Trajectory`. ``fast=True`` uses
-        :attr:`fast_feedback` (same feedback to rounding, cheaper) instead of :meth:`control`.
-        """
-        from adpkit.simulate import simulate_ct
-
-        prob = self.problem
-        policy = self.fast_feedback if fast else self.control
-        traj = simulate_ct(prob.system, policy, x0, self.t_final, prob.cost,
-                           t0=self.t0, n_samples=n_samples, rtol=rtol, atol=atol)
-        xf = traj.states[-1]
-        phi = prob.terminal(xf.reshape(-1, xf.shape[-1])).reshape(xf.shape[:-1])
-        return traj.accumulated_cost + phi, traj
-
-    def hjb_residual(self, x: ArrayLike, t: float) -> FloatArray:
-        """e_L(x, t) = wdot^T sigma + H(x, dV/dx, u*, d*) at states x (...), time t."""
-        x = np.asarray(x, dtype=float)
-        w = self.weights_at(t)
-        wdot = self.problem.rhs_points(t, w)
-        return self.problem.basis(x) @ wdot + self.problem.hamiltonian(x, w)
-
-
-# ----------------------------------------------------------------------------- the problem
-@dataclass(eq=False)
-class _Problem:
-    """Mesh matrices of eq. (16)-(17) and the two right-hand sides."""
-
-    system: ContinuousTimeSystem
-    cost: Any
-    basis: Basis
-    mesh: FloatArray
-    gamma: float | None
-    terminal: Callable[[FloatArray], FloatArray]  # phi at (p, n) states -> (p,)
-    pinv: FloatArray = field(init=False)  # (L, p) (A^T A)^{-1} A^T
-    Amat: FloatArray = field(init=False)  # (p, L)
-    Bproj: FloatArray = field(init=False)  # (L, L) (A^T A)^{-1} A^T B
-    Dproj: FloatArray = field(init=False)  # (L,) (A^T A)^{-1} A^T D
-    J: FloatArray = field(init=False)  # (p, L, n) grad(sigma) at the mesh
-    Bmesh: FloatArray = field(init=False)  # (p, L)
-    Qmesh: FloatArray = field(init=False)  # (p,)
-    gmesh: FloatArray = field(init=False)  # (p, n, m)
-    kmesh: FloatArray | None = field(init=False)
-    RinvGt: FloatArray | None = field(default=None, init=False)  # (p, m, n) R^{-1} g^T, quadratic
-    T2: FloatArray | None = field(default=None, init=False)  # (L, L*L)
-    n_calls: int = field(default=0, init=False)
-
-    def __post_init__(self) -> None:
-        X = self.mesh
-        self.Amat = self.basis(X)
-        self.J = self.basis.jacobian(X)
-        U, s, Vt = np.linalg.svd(self.Amat, full_matrices=False)
-        L = self.basis.n_features
-        if s.size < L or s[-1] <= 1e-10 * s[0]:  # rank of A = [sigma(x_i)]
-            raise InsufficientExcitationError(
-                f"the mesh does not determine the {L} basis weights: A = [sigma(x_i)] has "
-                f"{X.shape[0]} rows and smallest/largest singular value "
-                f"{(s[-1] / s[0]) if s.size == L else 0.0:.3g}; use more mesh points or a "
-                "larger mesh region"
-            )
-        self.pinv = (Vt.T / s) @ U.T
-        fx = self.system.f(X)
-        self.gmesh = np.asarray(self.system.g(X), dtype=float)
-        self.kmesh = None if self.gamma is None else np.asarray(self.system.k(X), dtype=float)
-        self.Bmesh = np.einsum("pln,pn->pl", self.J, fx)
-        self.Qmesh = np.asarray(self.cost.state_cost(X), dtype=float)
-        self.Bproj = self.pinv @ self.Bmesh
-        self.Dproj = self.pinv @ self.Qmesh
-        if not self.saturated:
-            self.RinvGt = np.linalg.solve(self.cost.R, np.swapaxes(self.gmesh, -1, -2))
-
-    @property
-    def saturated(self) -> bool:
-        return isinstance(self.cost, TanhSaturatedCost)
-
-    def ghat(self, g: FloatArray, k: FloatArray | None) -> FloatArray:
-        """ghat ghat^T = 1/4 g R^{-1} g^T - 1/(4 gamma^2) k k^T, shape (..., n, n) (S1-06)."""
-        RinvGt = np.linalg.solve(self.cost.R, np.swapaxes(g, -1, -2))
-        N = 0.25 * g @ RinvGt
-        if k is not None and self.gamma is not None:
-            N = N - (k @ np.swapaxes(k, -1, -2)) / (4.0 * self.gamma**2)
-        return N
-
-    def build_tensor(self) -> None:
-        """T_lab = sum_i pinv_li M(x_i)_ab with M = grad(sigma) ghat ghat^T grad(sigma)^T."""
-        N = self.ghat(self.gmesh, self.kmesh)  # (p, n, n)
-        H = np.einsum("pln,pnk->plk", self.J, N)
-        M = np.einsum("pak,pbk->pab", H, self.J)  # (p, L, L)
-        L = self.basis.n_features
-        T = (self.pinv @ M.reshape(M.shape[0], L * L)).reshape(L, L, L)
-        self.T2 = (0.5 * (T + np.swapaxes(T, 1, 2))).reshape(L, L * L)
-
-    def rhs_tensor(self, t: float, w: FloatArray) -> FloatArray:
-        """Eq. (17) with the precomputed tensor: -Bproj w + T(w, w) - Dproj; O(L^3)."""
-        self.n_calls += 1
-        if self.T2 is None:
-            raise AdpkitError("internal error: rhs_tensor called before build_tensor")
-        return -self.Bproj @ w + self.T2 @ np.outer(w, w).ravel() - self.Dproj
-
-    def hamiltonian(self, x: FloatArray, w: FloatArray, *, mesh: bool = False) -> FloatArray:
-        """H(x, grad(sigma)^T w, u*, d*) at states x (..., n) (or at the mesh, cached)."""
-        if mesh:
-            J, g, k, fx_term, Qx = self.J, self.gmesh, self.kmesh, self.Bmesh @ w, self.Qmesh
-        else:
-            J = self.basis.jacobian(x)
-            g = np.asarray(self.system.g(x), dtype=float)
-            k = None if self.gamma is None else np.asarray(self.system.k(x), dtype=float)
-            fx_term = np.einsum("...ln,...n,l->...", J, self.system.f(x), w)
-            Qx = np.asarray(self.cost.state_cost(x), dtype=float)
-        dV = np.einsum("...ln,l->...n", J, w)
-        if mesh and self.RinvGt is not None:
-            u = -0.5 * np.einsum("pmn,pn->pm", self.RinvGt, dV)  # eq. (14), R^{-1} g^T cached
-        else:
-            u = self.cost.greedy_control(g, dV)
-        H = fx_term + Qx + np.einsum("...n,...nm,...m->...", dV, g, u) + self.cost.input_cost(u)
-        if k is not None and self.gamma is not None:
-            d = np.einsum("...nq,...n->...q", k, dV) / (2.0 * self.gamma**2)
-            H = H + np.einsum("...n,...nq,...q->...", dV, k, d) - self.gamma**2 * np.sum(
-                d * d, axis=-1
-            )
-        return H
-
-    def rhs_points(self, t: float, w: FloatArray) -> FloatArray:
-        """wdot = -(A^T A)^{-1} A^T [H(x_i, w)]_i, the per-point form of (17) / (26)-(27)."""
-        self.n_calls += 1
-        return -self.pinv @ self.hamiltonian(self.mesh, w, mesh=True)
-
-
-def _terminal_values(phi: TerminalCost, X: FloatArray) -> FloatArray:
-    n = X.shape[-1]
-    if phi is None:
-        return np.zeros(X.shape[0])
-    if callable(phi):
-        v = np.asarray(phi(X), dtype=float)
-        if v.shape != (X.shape[0],):
-            raise ShapeError(
-                f"terminal_cost(x) must return shape ({X.shape[0]},) for x of shape {X.shape}, "
-                f"got {v.shape}"
-            )
-        return v
-    S = as_symmetric("terminal_cost", phi, n)
-    return np.einsum("pi,ij,pj->p", X, S, X)
-
-
-def solve_finite_horizon(
-    system: ContinuousTimeSystem,
-    cost: QuadraticCost | TanhSaturatedCost,
-    basis: Basis,
-    mesh: ArrayLike,
-    t_final: float,
-    *,
-    terminal_cost: TerminalCost = None,
-    gamma: float | None = None,
-    t0: float = 0.0,
-    validation_states: ArrayLike | None = None,
-    options: FiniteHorizonOptions | None = None,
-) -> FiniteHorizonResult:
-    """Solve the fixed-final-time HJB (or HJI with ``gamma``) by the weight ODE (17).
-
-    Parameters
-    ----------
-    system : continuous-time control-affine system xdot = f + g u (+ k d)
-    cost : QuadraticCost (W = u^T R u) or TanhSaturatedCost (W of eq. 22, |u_i| < a_i)
-    basis : the features sigma(x) with analytic Jacobian, L terms
-    mesh : (p, n) quadrature / collocation states x_1..x_p in Omega (see
-        :func:`adpkit.mesh.grid_mesh`, :func:`adpkit.mesh.random_mesh`); p >= L and
-        A = [sigma(x_i)] of full column rank
-    t_final : final time tf
-    terminal_cost : phi(x) as a callable (p, n) -> (p,), an (n, n) matrix S (phi = x^T S x),
-        or None (phi = 0)
-    gamma : attenuation level; when given, solve the HJI (system.k needed)
-    t0 : initial time
-    validation_states : (v, n) held-out states for the HJB residual; default Halton points in
-        the bounding box of the mesh
-    options : FiniteHorizonOptions
-
-    Returns
-    -------
-    FiniteHorizonResult with w(t), the feedback ``control(x, t)`` and the residuals.
-
-    Raises
-    ------
-    BackwardEscapeError
-        when the weights escape (|w| > escape_bound or step size collapse) before reaching t0.
-    InsufficientExcitationError
-        when the mesh does not determine the weights (rank-deficient A).
-    """
-    opts = FiniteHorizonOptions() if options is None else options
-    if not isinstance(system, ContinuousTimeSystem):
-        raise InvalidParameterError(
-            f"system must be a ContinuousTimeSystem, got {type(system).__name__}"
-        )
-    if not isinstance(cost, (QuadraticCost, TanhSaturatedCost)):
-        raise InvalidParameterError(
-            f"cost must be a QuadraticCost or TanhSaturatedCost, got {type(cost).__name__}"
-        )
-    if cost.n_states != system.n_states or cost.n_inputs != system.n_inputs:
-        raise ShapeError(
-            f"cost is for (n, m) = ({cost.n_states}, {cost.n_inputs}) but the system has "
-            f"({system.n_states}, {system.n_inputs})"
-        )
-    if basis.n_inputs != system.n_states:
-        raise ShapeError(f"basis takes {basis.n_inputs} states, the system has {system.n_states}")
-    X = as_float_array("mesh", mesh, ndim=2)
-    check_last_axis("mesh", X, system.n_states)
-    check_positive("t_final - t0", float(t_final) - float(t0))
-    g_ = None
-    if gamma is not None:
-        g_ = check_positive("gamma", float(gamma))
-        if system.n_disturbances < 1:
-            raise InvalidParameterError("gamma given but the system has no disturbance input k(x)")
-    saturated = isinstance(cost, TanhSaturatedCost)
-    kind = opts.rhs
-    if kind == "auto":
-        kind = "points" if saturated else "tensor"
-    if kind == "tensor" and saturated:
-        raise InvalidParameterError(
-            "rhs='tensor' needs a quadratic input cost: with the tanh cost the term C(w) is not "
-            "quadratic in w; use rhs='points' (or 'auto')"
-        )
-
-    t_setup = time.perf_counter()
-    _terminal_values(terminal_cost, X[:1])  # validate phi once, before the set-up
-
-    def phi_of(Z: FloatArray) -> FloatArray:
-        return _terminal_values(terminal_cost, Z)
-
-    prob = _Problem(system, cost, basis, X, g_, phi_of)
-    if kind == "tensor":
-        prob.build_tensor()
-    rhs = prob.rhs_tensor if kind == "tensor" else prob.rhs_points
-
-    # boundary condition: least-squares projection of phi on sigma (S1-03)
-    phi = phi_of(X)
-    w_tf = prob.pinv @ phi
-    nphi = float(np.linalg.norm(phi))
-    proj_res = float(np.linalg.norm(prob.Amat @ w_tf - phi) / nphi) if nphi > 0 else 0.0
-    if proj_res > opts.projection_tol:
-        msg = (
-            f"the terminal cost is not representable in the basis: relative least-squares "
-            f"projection residual {proj_res:.3g} > projection_tol {opts.projection_tol:g}; "
-            "w(tf) is its best approximation on the mesh"
-        )
-        if opts.on_unrepresentable == "raise":
-            raise InvalidParameterError(msg)
-        warnings.warn(msg, TerminalProjectionWarning, stacklevel=2)
-    setup_s = time.perf_counter() - t_setup
-
-    tf, t0f = float(t_final), float(t0)
-
-    def escaped(t: float, w: FloatArray) -> float:
-        return opts.escape_bound - float(np.max(np.abs(w)))
-
-    escaped.terminal = True  # type: ignore[attr-defined]
-    t_eval = np.linspace(tf, t0f, int(opts.n_samples))
-    prob.n_calls = 0
-    t_solve = time.perf_counter()
-    with np.errstate(over="ignore", invalid="ignore"):
-        sol = solve_ivp(rhs, (tf, t0f), w_tf, method=opts.method, t_eval=t_eval,
-                        rtol=opts.rtol, atol=opts.atol, dense_output=True, events=escaped)
-    solve_s = time.perf_counter() - t_solve
-    n_calls = prob.n_calls
-    if sol.status != 0 or sol.y.shape[1] != len(t_eval) or not np.all(np.isfinite(sol.y)):
-        t_stop = float(sol.t[-1]) if sol.t.size else tf
-        w_stop = sol.y[:, -1] if sol.y.size else w_tf
-        if sol.status == 1 and sol.t_events[0].size:  # the escape event fired
-            t_stop, w_stop = float(sol.t_events[0][0]), sol.y_events[0][0]
-        raise BackwardEscapeError(
-            f"the weight ODE escaped in backward time at t = {t_stop:.6g} before reaching "
-            f"t0 = {t0f:g} (horizon [{t0f:g}, {tf:g}], max |w| = "
-            f"{float(np.max(np.abs(w_stop))):.3g}, bound {opts.escape_bound:g}; solver: "
-            f"{sol.message}). The NN least-squares ODE is only as good as its basis, mesh "
-            "and cost (seed-spec section III note 4). Remedies: shrink or move the mesh "
-            "region to where the trajectories live, enrich or change the basis, shorten "
-            "the horizon tf, or change Q, R or the terminal cost"
-        )
-    t_grid = sol.t[::-1].copy()
-    W = sol.y.T[::-1].copy()
-
-    result = FiniteHorizonResult(
-        t=t_grid, weights=W, terminal_weights=w_tf, projection_residual=proj_res,
-        hjb_residual_max=float("nan"), hjb_residual_rms=float("nan"),
-        hjb_residual_relative=float("nan"), rhs=kind, n_rhs_evaluations=n_calls,
-        setup_seconds=setup_s, solve_seconds=solve_s, converged=True,
-        message=str(sol.message), problem=prob, dense=sol.sol, method=opts.method,
-    )
-    # HJB residual on held-out states (Halton points in the mesh box unless given)
-    if validation_states is not None:
-        V = as_float_array("validation_states", validation_states, ndim=2)
-        check_last_axis("validation_states", V, system.n_states)
-    elif opts.n_validation > 0:
-        V = halton_points(X.min(axis=0), X.max(axis=0), opts.n_validation)
-    else:
-        V = None
-    if V is not None:
-        ts = np.linspace(t0f, tf, max(int(opts.n_validation_times), 1))
-        E = np.stack([result.hjb_residual(V, float(t)) for t in ts])
-        qrms = float(np.sqrt(np.mean(np.asarray(cost.state_cost(V)) ** 2)))
-        rms = float(np.sqrt(np.mean(E**2)))
-        object.__setattr__(result, "hjb_residual_max", float(np.max(np.abs(E))))
-        object.__setattr__(result, "hjb_residual_rms", rms)
-        object.__setattr__(result, "hjb_residual_relative", rms / qrms if qrms > 0 else rms)
-    return result
-
-
-# ----------------------------------------------------------------------------- fast feedback
-#: polynomial degree (in t) of one step of each solve_ivp method's dense output
-_DENSE_DEGREE = {"RK23": 3, "RK45": 4, "DOP853": 7, "Radau": 3, "BDF": 5, "LSODA": 12}
-
-
+# ----------------------------------------------------------------------------- weight history
 def _dense_segments(dense: Any, degree: int) -> tuple[FloatArray, FloatArray, float]:
     """The ``solve_ivp`` dense output as piecewise polynomials in a local variable.
 
@@ -567,15 +184,636 @@ def _dense_segments(dense: Any, degree: int) -> tuple[FloatArray, FloatArray, fl
     return ts, coef, worst / scale if scale > 0 else worst
 
 
+#: polynomial degree (in t) of one step of each solve_ivp method's dense output
+_DENSE_DEGREE = {"RK23": 3, "RK45": 4, "DOP853": 7, "Radau": 3, "BDF": 5, "LSODA": 12}
+
+
+class PiecewisePolynomial:
+    """w(t) = sum_k c_jk s^k on step j, s = (t - mid_j) / half_j in [-1, 1]; t clipped.
+
+    Parameters
+    ----------
+    breaks : (S+1,) increasing step boundaries tb_0 = t0 < ... < tb_S = tf
+    coefficients : (S, K, L) the coefficients c_jk of each step
+    """
+
+    def __init__(self, breaks: ArrayLike, coefficients: ArrayLike) -> None:
+        self.breaks = np.asarray(breaks, dtype=float)
+        self.coefficients = np.asarray(coefficients, dtype=float)
+        tb = self.breaks
+        self._mid = 0.5 * (tb[1:] + tb[:-1])
+        self._inv_half = 2.0 / (tb[1:] - tb[:-1])
+        self._tb_list = tb.tolist()
+        self._mid_list, self._ih_list = self._mid.tolist(), self._inv_half.tolist()
+        self.n_segments = int(self.coefficients.shape[0])
+        self.kpow = np.arange(self.coefficients.shape[1], dtype=float)
+
+    @property
+    def t0(self) -> float:
+        return float(self.breaks[0])
+
+    @property
+    def t_final(self) -> float:
+        return float(self.breaks[-1])
+
+    def segment(self, t: FloatArray) -> tuple[np.ndarray, FloatArray]:
+        """(step index, local time s) for times t (...) (clipped to [t0, tf])."""
+        t = np.clip(t, self.t0, self.t_final)
+        seg = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, self.n_segments - 1)
+        return seg, (t - self._mid[seg]) * self._inv_half[seg]
+
+    def segment1(self, t: float) -> tuple[int, float]:
+        """(step index, local time s) for one time, with the fewest numpy calls."""
+        tc = min(max(float(t), self.t0), self.t_final)
+        j = min(max(bisect_right(self._tb_list, tc) - 1, 0), self.n_segments - 1)
+        return j, (tc - self._mid_list[j]) * self._ih_list[j]
+
+    def __call__(self, t: ArrayLike) -> FloatArray:
+        """w(t), (L,) for a scalar t or (..., L) for times (...)."""
+        tt = np.asarray(t, dtype=float)
+        if tt.ndim == 0:
+            j, s = self.segment1(float(tt))
+            return np.asarray((s**self.kpow) @ self.coefficients[j], dtype=float)
+        seg, s = self.segment(tt)
+        return np.einsum("...k,...kl->...l", s[..., None] ** self.kpow, self.coefficients[seg])
+
+    def casadi(self, t: Any) -> Any:
+        """w(t) as a CasADi SX column (L,) of the scalar SX ``t`` (same polynomials, clipped)."""
+        from adpkit._casadi import require_casadi
+
+        ca = require_casadi()
+        tb = self.breaks
+        tc = ca.fmin(ca.fmax(t, tb[0]), tb[-1])
+        hi = tb[1:].copy()
+        hi[-1] = np.inf  # the last step includes tf
+        onehot = (tc >= ca.DM(tb[:-1])) - (tc >= ca.DM(hi))  # (S,) indicator of the step
+        s = (tc - ca.DM(self._mid)) * ca.DM(self._inv_half)  # (S,) local time of every step
+        w = ca.SX.zeros(self.coefficients.shape[2], 1)
+        sk = onehot
+        for k in range(self.coefficients.shape[1]):
+            w = w + ca.DM(self.coefficients[:, k, :]).T @ sk
+            sk = sk * s
+        return w
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"breaks": self.breaks, "coefficients": self.coefficients}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["breaks"], state["coefficients"])  # type: ignore[misc]
+
+
+# ----------------------------------------------------------------------------- shared formulas
+def ghat_gram(
+    cost: QuadraticCost, g: FloatArray, k: FloatArray | None = None, gamma: float | None = None
+) -> FloatArray:
+    """ghat ghat^T = 1/4 g R^{-1} g^T (- 1/(4 gamma^2) k k^T), shape (..., n, n) (S1-06).
+
+    R^{-1} g^T by the cost's Cholesky solve (``cost.solve_R``). This is the closed form of the
+    unconstrained saddle-point Hamiltonian, H(x, p, u*, d*) = p^T f + Q - p^T ghat ghat^T p.
+    """
+    RinvGt = np.swapaxes(cost.solve_R(g), -1, -2)  # rows of g solved by R: (..., m, n)
+    N = 0.25 * g @ RinvGt
+    if k is not None and gamma is not None:
+        N = N - (k @ np.swapaxes(k, -1, -2)) / (4.0 * gamma**2)
+    return np.asarray(N, dtype=float)
+
+
+def casadi_greedy_control(system: Any, cost: Any, basis: Basis, x: Any, w: Any) -> Any:
+    """The greedy control of V = w^T sigma(x) as a CasADi expression of the SX column ``x``.
+
+    sigma(x) from ``basis.casadi``, dV/dx by CasADi's exact differentiation, g(x) traced from
+    the numpy ``system.g`` (:func:`adpkit._casadi.trace`; NotAvailableError where it cannot be
+    traced), and u = ``cost.casadi_greedy_control(g, dV/dx)``.
+    """
+    from adpkit._casadi import require_casadi, trace
+
+    ca = require_casadi()
+    if not hasattr(cost, "casadi_greedy_control"):
+        raise NotAvailableError(f"{type(cost).__name__} has no CasADi greedy control")
+    n = int(system.n_states)
+    m = int(system.n_inputs)
+    sigma = basis.casadi(x)
+    dV = ca.jacobian(sigma, x).T @ w
+    g_flat = trace(system.g, x, what=f"{type(system).__name__}.g")  # (n, m) as traced
+    g_sx = ca.reshape(g_flat, n, m) if g_flat.shape != (n, m) else g_flat
+    return cost.casadi_greedy_control(g_sx, dV)
+
+
+def hji_hamiltonian(
+    system: ContinuousTimeSystem,
+    cost: QuadraticCost,
+    x: ArrayLike,
+    dVdx: ArrayLike,
+    gamma: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The HJI Hamiltonian at the saddle point, directly and through ghat ghat^T (tier C5).
+
+    Returns (H(x, dV/dx, u*, d*) by :func:`adpkit.hamiltonian.optimal_hamiltonian`, and the
+    closed form dV/dx^T f + Q - dV/dx^T ghat ghat^T dV/dx of :func:`ghat_gram`), both (...).
+    The second is a distinct identity (u* and d* substituted by hand, for a quadratic W), kept
+    as an independent check of the first.
+    """
+    x = np.asarray(x, dtype=float)
+    p = np.asarray(dVdx, dtype=float)
+    direct, _, _ = optimal_hamiltonian(system, cost, x, p, gamma)
+    N = ghat_gram(cost, np.asarray(system.g(x), float), np.asarray(system.k(x), float), gamma)
+    via_ghat = (
+        np.einsum("...n,...n->...", p, system.f(x)) + cost.state_cost(x)
+        - np.einsum("...i,...ij,...j->...", p, N, p)
+    )
+    return direct, via_ghat
+
+
+def _terminal_values(phi: TerminalCost, X: FloatArray) -> FloatArray:
+    """phi at states X (p, n) -> (p,): None (0), a matrix S (x^T S x) or a callable."""
+    n = X.shape[-1]
+    if phi is None:
+        return np.zeros(X.shape[0])
+    if callable(phi):
+        v = np.asarray(phi(X), dtype=float)
+        if v.shape != (X.shape[0],):
+            raise ShapeError(
+                f"terminal_cost(x) must return shape ({X.shape[0]},) for x of shape {X.shape}, "
+                f"got {v.shape}"
+            )
+        return v
+    S = as_symmetric("terminal_cost", phi, n)
+    return np.einsum("pi,ij,pj->p", X, S, X)
+
+
+# ----------------------------------------------------------------------------- the problem
+@dataclass(eq=False)
+class _Problem:
+    """Mesh matrices of eq. (16)-(17) and the two right-hand sides."""
+
+    system: ContinuousTimeSystem
+    cost: Any
+    basis: Basis
+    mesh: FloatArray
+    gamma: float | None
+    rank_rtol: float | None = None
+    pinv: FloatArray = field(init=False)  # (L, p) (A^T A)^{-1} A^T
+    condition: float = field(init=False)  # of the column-equilibrated A
+    Amat: FloatArray = field(init=False)  # (p, L)
+    Bproj: FloatArray = field(init=False)  # (L, L) (A^T A)^{-1} A^T B
+    Dproj: FloatArray = field(init=False)  # (L,) (A^T A)^{-1} A^T D
+    J: FloatArray = field(init=False)  # (p, L, n) grad(sigma) at the mesh
+    fmesh: FloatArray = field(init=False)  # (p, n)
+    Qmesh: FloatArray = field(init=False)  # (p,)
+    gmesh: FloatArray = field(init=False)  # (p, n, m)
+    kmesh: FloatArray | None = field(init=False)
+    T2: FloatArray | None = field(default=None, init=False)  # (L, L*L)
+    n_calls: int = field(default=0, init=False)
+
+    def __post_init__(self) -> None:
+        X = self.mesh
+        self.Amat = self.basis(X)
+        self.J = self.basis.jacobian(X)
+        L = self.basis.n_features
+        self.pinv, self.condition = full_rank_pinv(
+            self.Amat, what=f"the mesh matrix A = [sigma(x_i)] ({X.shape[0]} x {L})",
+            rtol=self.rank_rtol,
+            hint="the mesh does not determine the basis weights; use more mesh points or a "
+            "larger mesh region",
+        )
+        self.fmesh = np.asarray(self.system.f(X), dtype=float)
+        self.gmesh = np.asarray(self.system.g(X), dtype=float)
+        self.kmesh = None if self.gamma is None else np.asarray(self.system.k(X), dtype=float)
+        self.Qmesh = np.asarray(self.cost.state_cost(X), dtype=float)
+        self.Bproj = self.pinv @ np.einsum("pln,pn->pl", self.J, self.fmesh)
+        self.Dproj = self.pinv @ self.Qmesh
+
+    def build_tensor(self) -> None:
+        """T_lab = sum_i pinv_li M(x_i)_ab with M = grad(sigma) ghat ghat^T grad(sigma)^T."""
+        N = ghat_gram(self.cost, self.gmesh, self.kmesh, self.gamma)  # (p, n, n)
+        H = np.einsum("pln,pnk->plk", self.J, N)
+        M = np.einsum("pak,pbk->pab", H, self.J)  # (p, L, L)
+        L = self.basis.n_features
+        T = (self.pinv @ M.reshape(M.shape[0], L * L)).reshape(L, L, L)
+        self.T2 = (0.5 * (T + np.swapaxes(T, 1, 2))).reshape(L, L * L)
+
+    def rhs_tensor(self, t: float, w: FloatArray) -> FloatArray:
+        """Eq. (17) with the precomputed tensor: -Bproj w + T(w, w) - Dproj; O(L^3)."""
+        self.n_calls += 1
+        if self.T2 is None:
+            raise AdpkitError("internal error: rhs_tensor called before build_tensor")
+        return -self.Bproj @ w + self.T2 @ np.outer(w, w).ravel() - self.Dproj
+
+    def hamiltonian(self, x: FloatArray, w: FloatArray, *, mesh: bool = False) -> FloatArray:
+        """H(x, grad(sigma)^T w, u*, d*) at states x (..., n) (or at the mesh, cached)."""
+        if mesh:
+            J, f, g, k, Qx = self.J, self.fmesh, self.gmesh, self.kmesh, self.Qmesh
+        else:
+            J = self.basis.jacobian(x)
+            f = np.asarray(self.system.f(x), dtype=float)
+            g = np.asarray(self.system.g(x), dtype=float)
+            k = None if self.gamma is None else np.asarray(self.system.k(x), dtype=float)
+            Qx = np.asarray(self.cost.state_cost(x), dtype=float)
+        dV = np.einsum("...ln,l->...n", J, w)
+        u = self.cost.greedy_control(g, dV)
+        if k is None or self.gamma is None:
+            return hamiltonian(self.cost, x, dV, f, g, u, state_cost=Qx)
+        d = saddle_point_disturbance(k, dV, self.gamma)
+        return hamiltonian(self.cost, x, dV, f, g, u, k=k, d=d, gamma=self.gamma,
+                           state_cost=Qx)
+
+    def rhs_points(self, t: float, w: FloatArray) -> FloatArray:
+        """wdot = -(A^T A)^{-1} A^T [H(x_i, w)]_i, the per-point form of (17) / (26)-(27)."""
+        self.n_calls += 1
+        return -self.pinv @ self.hamiltonian(self.mesh, w, mesh=True)
+
+
+# ----------------------------------------------------------------------------- the solution
+@dataclass(frozen=True, eq=False, kw_only=True)
+class FiniteHorizonResult(Solution):
+    """Time-varying NN weights w(t) of V(x, t) = w(t)^T sigma(x) and the feedback they define.
+
+    The policy and the value are time-varying: ``policy(x, t)`` and ``value(x, t)`` need the
+    time t (``t=None`` raises InvalidParameterError rather than guessing one); times outside
+    [t0, tf] are clipped to it. With status ESCAPED the weights cover only [t_escape, tf].
+
+    Attributes
+    ----------
+    t : (T,) increasing sample times on [t0, tf] (on [t_escape, tf] when escaped)
+    weights : (T, L) w(t) at the sample times
+    terminal_weights : (L,) w(tf), least-squares projection of phi
+    weight_history : w(t) between the samples, the ODE solver's dense output as piecewise
+        polynomials (:class:`PiecewisePolynomial`)
+    system, cost, basis, mesh, gamma, terminal_cost : the problem solved
+    rhs : "tensor" or "points", the right-hand side used
+    method : the ``solve_ivp`` method of the backward integration
+    status, message, n_iter (accepted integration steps), stats : see
+        :class:`~adpkit.solution.Solution`. ``stats``: ``projection_residual``
+        (||A w(tf) - phi(mesh)|| / ||phi(mesh)||, 0 when phi = 0), ``hjb_residual_max``,
+        ``hjb_residual_rms`` (max and rms |e_L(x, t)| over held-out states and times; NaN when
+        not evaluated), ``hjb_residual_relative`` (rms / rms of Q(x) on the held-out states),
+        ``mesh_condition`` (of the column-equilibrated A), ``interpolation_error`` (of the
+        piecewise polynomials against the dense output), ``escape_time`` (NaN unless
+        ESCAPED), ``n_rhs_evaluations``, ``setup_seconds``, ``solve_seconds``.
+    """
+
+    t: FloatArray
+    weights: FloatArray
+    terminal_weights: FloatArray
+    weight_history: PiecewisePolynomial = field(repr=False)
+    system: ContinuousTimeSystem = field(repr=False)
+    cost: Any = field(repr=False)
+    basis: Basis = field(repr=False)
+    mesh: FloatArray = field(repr=False)
+    gamma: float | None = None
+    terminal_cost: Any = field(default=None, repr=False)
+    rhs: str = "tensor"
+    method: str = "RK45"
+    rank_rtol: float | None = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The fields only (not the cached :attr:`fast_feedback` and :attr:`problem`)."""
+        return {f: self.__dict__[f] for f in self.__dataclass_fields__}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
+    @property
+    def t0(self) -> float:
+        return float(self.t[0])
+
+    @property
+    def t_final(self) -> float:
+        return float(self.t[-1])
+
+    @cached_property
+    def problem(self) -> _Problem:
+        """The mesh matrices of eq. (16)-(17) (rebuilt from the stored problem on first use)."""
+        prob = _Problem(self.system, self.cost, self.basis, self.mesh, self.gamma,
+                        self.rank_rtol)
+        if self.rhs == "tensor":
+            prob.build_tensor()
+        return prob
+
+    def weights_at(self, t: float) -> FloatArray:
+        """w(t), (L,), from :attr:`weight_history`; t is clipped to [t0, tf]."""
+        return self.weight_history(float(t))
+
+    @staticmethod
+    def _time(t: float | None, what: str) -> float:
+        if t is None:
+            raise InvalidParameterError(
+                f"{what}(x, t) of a finite-horizon solution needs the time t: the weights "
+                "w(t) vary over [t0, tf]"
+            )
+        return float(t)
+
+    def value(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """V_L(x, t) = w(t)^T sigma(x), shape (...)."""
+        return self.basis(x) @ self.weights_at(self._time(t, "value"))
+
+    def value_gradient(self, x: ArrayLike, t: float) -> FloatArray:
+        """dV_L/dx = grad(sigma)(x)^T w(t), shape (..., n)."""
+        return self.basis.value_gradient(self.weights_at(float(t)), x)
+
+    def policy(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """Feedback u(x, t) = the cost's greedy control of V_L(., t): eq. (14) or (23), (..., m)."""
+        tt = self._time(t, "policy")
+        x = np.asarray(x, dtype=float)
+        return self.cost.greedy_control(self.system.g(x), self.value_gradient(x, tt))
+
+    @cached_property
+    def fast_feedback(self) -> FastFeedback:
+        """The precomputed evaluator of u(x, t) (built on first use): ``fast_feedback(x, t)``.
+
+        Same values as :meth:`policy` to rounding, batched over x and t; see
+        :class:`FastFeedback`.
+        """
+        return FastFeedback(self)
+
+    def disturbance(self, x: ArrayLike, t: float) -> FloatArray:
+        """Worst disturbance d*(x, t) = 1/(2 gamma^2) k(x)^T dV/dx (HJI only), shape (..., q)."""
+        if self.gamma is None:
+            raise InvalidParameterError("disturbance() needs an HJI problem (gamma given)")
+        x = np.asarray(x, dtype=float)
+        return saddle_point_disturbance(self.system.k(x), self.value_gradient(x, t), self.gamma)
+
+    def closed_loop_cost(
+        self,
+        x0: ArrayLike,
+        *,
+        n_samples: int = 301,
+        rtol: float = 1e-8,
+        atol: float = 1e-10,
+        fast: bool = False,
+    ) -> tuple[FloatArray, Any]:
+        """Cost phi(x(tf)) + int Q + W dt of the NN feedback u(x, t) from x0 (n,) or (B, n).
+
+        Integrated with :func:`adpkit.simulate.simulate_ct` (no disturbance). Returns the cost
+        (scalar or (B,)) and the :class:`~adpkit.simulate.Trajectory`. ``fast=True`` uses
+        :attr:`fast_feedback` (same feedback to rounding, cheaper) instead of :meth:`policy`.
+        """
+        from adpkit.simulate import simulate_ct
+
+        policy = self.fast_feedback if fast else self.policy
+        traj = simulate_ct(self.system, policy, x0, self.t_final, self.cost,
+                           t0=self.t0, n_samples=n_samples, rtol=rtol, atol=atol)
+        xf = traj.states[-1]
+        phi = _terminal_values(self.terminal_cost, xf.reshape(-1, xf.shape[-1]))
+        return traj.accumulated_cost + phi.reshape(xf.shape[:-1]), traj
+
+    def hjb_residual(self, x: ArrayLike, t: float) -> FloatArray:
+        """e_L(x, t) = wdot^T sigma + H(x, dV/dx, u*, d*) at states x (...), time t."""
+        x = np.asarray(x, dtype=float)
+        w = self.weights_at(t)
+        wdot = self.problem.rhs_points(t, w)
+        return self.basis(x) @ wdot + self.problem.hamiltonian(x, w)
+
+    def _casadi_n_states(self) -> int:
+        return int(self.system.n_states)
+
+    def _casadi_policy(self, x: Any, t: Any) -> Any:
+        """The greedy control with w(t) from the same piecewise polynomials, as CasADi."""
+        return casadi_greedy_control(self.system, self.cost, self.basis, x,
+                                     self.weight_history.casadi(t))
+
+
+# ----------------------------------------------------------------------------- the solver
+def _check_problem(
+    system: Any, cost: Any, basis: Basis, mesh: ArrayLike, t_final: float, t0: float,
+    gamma: float | None,
+) -> tuple[FloatArray, float | None]:
+    if not isinstance(system, ContinuousTimeSystem):
+        raise InvalidParameterError(
+            f"system must be a ContinuousTimeSystem, got {type(system).__name__}"
+        )
+    if not isinstance(cost, QuadraticCost | TanhSaturatedCost):
+        raise InvalidParameterError(
+            f"cost must be a QuadraticCost or TanhSaturatedCost, got {type(cost).__name__}"
+        )
+    if cost.n_states != system.n_states or cost.n_inputs != system.n_inputs:
+        raise ShapeError(
+            f"cost is for (n, m) = ({cost.n_states}, {cost.n_inputs}) but the system has "
+            f"({system.n_states}, {system.n_inputs})"
+        )
+    if basis.n_inputs != system.n_states:
+        raise ShapeError(f"basis takes {basis.n_inputs} states, the system has {system.n_states}")
+    X = as_float_array("mesh", mesh, ndim=2)
+    check_last_axis("mesh", X, system.n_states)
+    check_positive("t_final - t0", float(t_final) - float(t0))
+    g_ = None
+    if gamma is not None:
+        g_ = check_positive("gamma", float(gamma))
+        if system.n_disturbances < 1:
+            raise InvalidParameterError("gamma given but the system has no disturbance input k(x)")
+    return X, g_
+
+
+def _escaped_event(bound: float) -> Callable[[float, FloatArray], float]:
+    """The terminal solve_ivp event max |w| = bound."""
+
+    def escaped(t: float, w: FloatArray) -> float:
+        return bound - float(np.max(np.abs(w)))
+
+    escaped.terminal = True  # type: ignore[attr-defined]
+    return escaped
+
+
+def solve_finite_horizon(
+    system: ContinuousTimeSystem,
+    cost: QuadraticCost | TanhSaturatedCost,
+    basis: Basis,
+    mesh: ArrayLike,
+    t_final: float,
+    *,
+    terminal_cost: TerminalCost = None,
+    gamma: float | None = None,
+    t0: float = 0.0,
+    validation_states: ArrayLike | None = None,
+    options: FiniteHorizonOptions | None = None,
+    throw: bool = True,
+    **kwargs: Any,
+) -> FiniteHorizonResult:
+    """Solve the fixed-final-time HJB (or HJI with ``gamma``) by the weight ODE (17).
+
+    Parameters
+    ----------
+    system : continuous-time control-affine system xdot = f + g u (+ k d)
+    cost : QuadraticCost (W = u^T R u) or TanhSaturatedCost (W of eq. 22, |u_i| < a_i)
+    basis : the features sigma(x) with analytic Jacobian, L terms
+    mesh : (p, n) quadrature / collocation states x_1..x_p in Omega (see
+        :func:`adpkit.mesh.grid_mesh`, :func:`adpkit.mesh.random_mesh`); p >= L and
+        A = [sigma(x_i)] of full column rank
+    t_final : final time tf
+    terminal_cost : phi(x) as a callable (p, n) -> (p,), an (n, n) matrix S (phi = x^T S x),
+        or None (phi = 0). A callable is stored in the solution: a module-level function
+        keeps it picklable and savable (a lambda does not)
+    gamma : attenuation level; when given, solve the HJI (system.k needed)
+    t0 : initial time
+    validation_states : (v, n) held-out states for the HJB residual; default Halton points in
+        the bounding box of the mesh
+    options : :class:`FiniteHorizonOptions`; or its fields as keywords
+    throw : raise on failure (BackwardEscapeError for ESCAPED, DivergenceError for DIVERGED);
+        False returns the solution with its status (ESCAPED: the partial weights on
+        [t_escape, tf])
+
+    Returns
+    -------
+    FiniteHorizonResult with w(t), the feedback ``policy(x, t)`` and the residuals in ``stats``.
+
+    Raises
+    ------
+    BackwardEscapeError
+        when the weights escape (|w| > escape_bound or step size collapse) before reaching t0
+        (``throw=True``).
+    DivergenceError
+        when the right-hand side is not finite at w(tf) or the weights are not (``throw=True``).
+    InsufficientExcitationError
+        when the mesh does not determine the weights (rank-deficient A), whatever ``throw``.
+    """
+    opts = resolve_options(FiniteHorizonOptions, options, kwargs)
+    X, g_ = _check_problem(system, cost, basis, mesh, t_final, t0, gamma)
+    saturated = not isinstance(cost, QuadraticCost)
+    kind = opts.rhs
+    if kind == "auto":
+        kind = "points" if saturated else "tensor"
+    if kind == "tensor" and saturated:
+        raise InvalidParameterError(
+            "rhs='tensor' needs a quadratic input cost: with the tanh cost the term C(w) is not "
+            "quadratic in w; use rhs='points' (or 'auto')"
+        )
+
+    V_given = None
+    if validation_states is not None:
+        V_given = as_float_array("validation_states", validation_states, ndim=2)
+        check_last_axis("validation_states", V_given, system.n_states)
+
+    t_setup = time.perf_counter()
+    _terminal_values(terminal_cost, X[:1])  # validate phi once, before the set-up
+    prob = _Problem(system, cost, basis, X, g_, opts.rank_rtol)
+    if kind == "tensor":
+        prob.build_tensor()
+    rhs = prob.rhs_tensor if kind == "tensor" else prob.rhs_points
+
+    # boundary condition: least-squares projection of phi on sigma (S1-03)
+    phi = _terminal_values(terminal_cost, X)
+    w_tf = prob.pinv @ phi
+    nphi = float(np.linalg.norm(phi))
+    proj_res = float(np.linalg.norm(prob.Amat @ w_tf - phi) / nphi) if nphi > 0 else 0.0
+    if proj_res > opts.projection_tol:
+        msg = (
+            f"the terminal cost is not representable in the basis: relative least-squares "
+            f"projection residual {proj_res:.3g} > projection_tol {opts.projection_tol:g}; "
+            "w(tf) is its best approximation on the mesh"
+        )
+        if opts.on_unrepresentable == "raise":
+            raise InvalidParameterError(msg)
+        warnings.warn(msg, TerminalProjectionWarning, stacklevel=2)
+    setup_s = time.perf_counter() - t_setup
+
+    tf, t0f = float(t_final), float(t0)
+    t_eval = np.linspace(tf, t0f, int(opts.n_samples))
+    with np.errstate(over="ignore", invalid="ignore"):
+        rhs_tf = np.asarray(rhs(tf, w_tf))
+    prob.n_calls = 0
+    status, message, t_escape = Status.SUCCESS, "", math.nan
+    t_solve = time.perf_counter()
+    if not (np.all(np.isfinite(w_tf)) and np.all(np.isfinite(rhs_tf))):
+        status = Status.DIVERGED
+        message = (
+            "the weight ODE right-hand side is NaN or inf at the terminal weights w(tf): f, g, "
+            "Q or the terminal cost is not finite on the mesh"
+        )
+        sol = None
+    else:
+        with np.errstate(over="ignore", invalid="ignore"):
+            sol = solve_ivp(rhs, (tf, t0f), w_tf, method=opts.method, t_eval=t_eval,
+                            rtol=opts.rtol, atol=opts.atol, dense_output=True,
+                            events=_escaped_event(opts.escape_bound))
+    solve_s = time.perf_counter() - t_solve
+    n_calls = prob.n_calls
+    if sol is not None and (sol.status != 0 or sol.y.shape[1] != len(t_eval)):
+        t_stop = float(sol.t[-1]) if sol.t.size else tf
+        w_stop = sol.y[:, -1] if sol.y.size else w_tf
+        if sol.status == 1 and sol.t_events[0].size:  # the escape event fired
+            t_stop, w_stop = float(sol.t_events[0][0]), sol.y_events[0][0]
+        status, t_escape = Status.ESCAPED, t_stop
+        message = (
+            f"the weight ODE escaped in backward time at t = {t_stop:.6g} before reaching "
+            f"t0 = {t0f:g} (horizon [{t0f:g}, {tf:g}], max |w| = "
+            f"{float(np.max(np.abs(w_stop))):.3g}, bound {opts.escape_bound:g}; solver: "
+            f"{sol.message}). The NN least-squares ODE is only as good as its basis, mesh "
+            "and cost (seed-spec section III note 4). Remedies: shrink or move the mesh "
+            "region to where the trajectories live, enrich or change the basis, shorten "
+            "the horizon tf, or change Q, R or the terminal cost"
+        )
+    elif sol is not None and not np.all(np.isfinite(sol.y)):
+        status = Status.DIVERGED
+        message = "the integrated weights are NaN or inf"
+    elif sol is not None:
+        message = f"integrated the weight ODE from tf = {tf:g} to t0 = {t0f:g}: {sol.message}"
+
+    if sol is None or sol.sol is None or not len(sol.sol.interpolants):
+        history = PiecewisePolynomial([tf, tf + 1.0], w_tf[None, None, :])
+        t_grid, W, interp_err, n_steps = np.array([tf]), w_tf[None, :].copy(), 0.0, 0
+    else:
+        tb, coef, interp_err = _dense_segments(sol.sol, _DENSE_DEGREE.get(opts.method, 12))
+        history = PiecewisePolynomial(tb, coef)
+        n_steps = int(coef.shape[0])
+        t_grid = sol.t[::-1].copy()
+        W = sol.y.T[::-1].copy()
+        if status is Status.ESCAPED and t_grid[0] > history.t0:  # samples end before the escape
+            t_grid = np.concatenate([[history.t0], t_grid])
+            W = np.vstack([history(history.t0)[None, :], W])
+    stats: dict[str, Any] = {
+        "projection_residual": proj_res,
+        "hjb_residual_max": math.nan,
+        "hjb_residual_rms": math.nan,
+        "hjb_residual_relative": math.nan,
+        "mesh_condition": float(prob.condition),
+        "interpolation_error": float(interp_err),
+        "escape_time": float(t_escape),
+        "n_rhs_evaluations": int(n_calls),
+        "setup_seconds": float(setup_s),
+        "solve_seconds": float(solve_s),
+    }
+    result = FiniteHorizonResult(
+        status=status, message=message, n_iter=n_steps, stats=stats,
+        t=t_grid, weights=W, terminal_weights=w_tf, weight_history=history, system=system,
+        cost=cost, basis=basis, mesh=X, gamma=g_, terminal_cost=terminal_cost, rhs=kind,
+        method=opts.method, rank_rtol=opts.rank_rtol,
+    )
+    result.__dict__["problem"] = prob  # the set-up already built: cache it
+    if status is Status.SUCCESS:
+        _validate(result, V_given, opts, stats)
+    return finish(result, throw)
+
+
+def _validate(
+    result: FiniteHorizonResult, V_given: FloatArray | None,
+    opts: FiniteHorizonOptions, stats: dict[str, Any],
+) -> None:
+    """HJB residual on held-out states (Halton points in the mesh box unless given)."""
+    X = result.mesh
+    if V_given is not None:
+        V = V_given
+    elif opts.n_validation > 0:
+        V = halton_points(X.min(axis=0), X.max(axis=0), opts.n_validation)
+    else:
+        return
+    ts = np.linspace(result.t0, result.t_final, max(int(opts.n_validation_times), 1))
+    E = np.stack([result.hjb_residual(V, float(t)) for t in ts])
+    qrms = float(np.sqrt(np.mean(np.asarray(result.cost.state_cost(V)) ** 2)))
+    rms = float(np.sqrt(np.mean(E**2)))
+    stats["hjb_residual_max"] = float(np.max(np.abs(E)))
+    stats["hjb_residual_rms"] = rms
+    stats["hjb_residual_relative"] = rms / qrms if qrms > 0 else rms
+
+
+# ----------------------------------------------------------------------------- fast feedback
 class FastFeedback:
     r"""Cheap evaluation of w(t), dV/dx and the feedback u(x, t) of a :class:`FiniteHorizonResult`.
 
-    u(x, t) = -1/2 R^{-1} g(x)^T grad(sigma)(x)^T w(t) (eq. 14), or
-    u = -A tanh(R^{-1} g^T dV/dx / (2A)) (eq. 23), evaluated without the generic path:
+    u(x, t) = ``cost.greedy_control(g(x), dV/dx)`` (eq. 14 or eq. 23: whatever the cost
+    defines), with dV/dx evaluated without the generic path:
 
-    - w(t): the ``solve_ivp`` dense output re-expressed, step by step, as polynomials in a
-      local time s in [-1, 1] (exact: each step of the dense output is a polynomial of known
-      degree; see :func:`_dense_segments`); one segment look-up and a power vector in s.
+    - w(t): :attr:`FiniteHorizonResult.weight_history`, one segment look-up and a power vector
+      in the local time s.
     - dV/dx for a :class:`~adpkit.bases.PolynomialBasis` sigma_l = x^{E_l}:
       d(w^T sigma)/dx_i = sum_l w_l E_li x^{E_l - e_i}, a fixed linear map from w to the
       coefficients of the M distinct monomials x^{D_k} of the gradient. It is folded into the
@@ -583,29 +821,21 @@ class FastFeedback:
       G_jk (n, M) precomputed per step. Other bases use the interpolated w with
       ``basis.jacobian``.
 
-    Agrees with :meth:`FiniteHorizonResult.control` to rounding. ``__call__`` takes x (n,) or a
+    Agrees with :meth:`FiniteHorizonResult.policy` to rounding. ``__call__`` takes x (n,) or a
     batch (..., n) and a scalar t or times broadcastable to x.shape[:-1].
     """
 
     def __init__(self, result: FiniteHorizonResult) -> None:
-        prob = result.problem
-        self.n_states = int(prob.system.n_states)
-        self.t0, self.t_final = result.t0, result.t_final
-        self._system, self._cost = prob.system, prob.cost
-        method = getattr(result, "method", "RK45")
-        tb, coef, fit_err = _dense_segments(result.dense, _DENSE_DEGREE.get(method, 12))
+        self.n_states = int(result.system.n_states)
+        self._system, self._cost = result.system, result.cost
+        self._history = history = result.weight_history
+        self.t0, self.t_final = history.t0, history.t_final
         #: largest relative difference of the piecewise polynomials from the dense output
-        self.interpolation_error = fit_err
-        self._tb = tb
-        self._tb_list = tb.tolist()
-        self._mid = 0.5 * (tb[1:] + tb[:-1])
-        self._inv_half = 2.0 / (tb[1:] - tb[:-1])
-        self._mid_list, self._ih_list = self._mid.tolist(), self._inv_half.tolist()
-        self._S = coef.shape[0]
-        self._K = coef.shape[1]
-        self._kpow = np.arange(self._K, dtype=float)
-        self._wcoef = coef  # (S, K, L)
-        basis = prob.basis
+        self.interpolation_error = float(result.stats.get("interpolation_error", math.nan))
+        coef = history.coefficients  # (S, K, L)
+        self._S, self._K = coef.shape[0], coef.shape[1]
+        self._kpow = history.kpow
+        basis = result.basis
         n = self.n_states
         self.polynomial = False
         if isinstance(basis, PolynomialBasis):
@@ -635,32 +865,10 @@ class FastFeedback:
             self._flat = (np.arange(n) * (self._maxp + 1) + D).astype(np.intp)  # (M, n)
             self.polynomial = True
         self._basis = basis
-        if isinstance(prob.cost, TanhSaturatedCost):
-            self._sat = True
-            self._a = np.asarray(prob.cost.bounds, dtype=float)
-            self._scale = prob.cost.r * 2 * self._a
-        else:
-            self._sat = False
-            self._RinvT = np.linalg.inv(np.asarray(prob.cost.R, dtype=float)).T
-            self._Mu = -0.5 * self._RinvT  # u = (g^T p)^T (-1/2 R^{-1})^T, eq. (14)
-
-    # -- time
-    def _segment(self, t: FloatArray) -> tuple[np.ndarray, FloatArray]:
-        t = np.clip(t, self.t0, self.t_final)
-        seg = np.clip(np.searchsorted(self._tb, t, side="right") - 1, 0, self._S - 1)
-        return seg, (t - self._mid[seg]) * self._inv_half[seg]
-
-    def _segment1(self, t: float) -> tuple[int, float]:
-        tc = min(max(float(t), self.t0), self.t_final)
-        j = min(max(bisect_right(self._tb_list, tc) - 1, 0), self._S - 1)
-        return j, (tc - self._mid_list[j]) * self._ih_list[j]
 
     def weights(self, t: ArrayLike) -> FloatArray:
         """w(t), (L,) for a scalar t or (..., L) for times (...); t clipped to [t0, tf]."""
-        tt = np.asarray(t, dtype=float)
-        seg, s = self._segment(tt)
-        sp = s[..., None] ** self._kpow  # (..., K)
-        return np.einsum("...k,...kl->...l", sp, self._wcoef[seg])
+        return self._history(t)
 
     def monomials(self, x: FloatArray) -> FloatArray:
         """m(x) = [x^{D_k}]_k, the monomials of the gradient (polynomial bases), (..., M)."""
@@ -678,71 +886,24 @@ class FastFeedback:
             x, tt = np.broadcast_to(x, shape + x.shape[-1:]), np.broadcast_to(tt, shape)
         if not self.polynomial:
             return np.einsum("...ln,...l->...n", self._basis.jacobian(x), self.weights(tt))
+        if x.ndim == 1 and tt.ndim == 0:
+            j, s = self._history.segment1(float(tt))
+            m1 = (x[:, None] ** self._prange).take(self._flat).prod(axis=1)  # m(x), (M,)
+            return np.asarray((s**self._kpow) @ (self._gcoef[j] @ m1), dtype=float)
         m = self.monomials(x)
         if tt.ndim == 0:
-            j, s = self._segment1(float(tt))
+            j, s = self._history.segment1(float(tt))
             G = (s ** self._kpow) @ self._gcoef_flat[j]  # (n M,)
-            return G.reshape(self.n_states, -1) @ m.T if x.ndim == 1 else (
-                m @ G.reshape(self.n_states, -1).T)
-        seg, s_seg = self._segment(tt)
+            return m @ G.reshape(self.n_states, -1).T
+        seg, s_seg = self._history.segment(tt)
         sp = s_seg[..., None] ** self._kpow
         return np.einsum("...k,...kim,...m->...i", sp, self._gcoef[seg], m)
 
     def __call__(self, x: ArrayLike, t: ArrayLike) -> FloatArray:
-        """u(x, t), shape (..., m)."""
+        """u(x, t) = cost.greedy_control(g(x), dV/dx), shape (..., m)."""
         x = np.asarray(x, dtype=float)
         tt = np.asarray(t, dtype=float)
-        if x.shape == (self.n_states,) and tt.ndim == 0 and self.polynomial:
-            return self._control1(x, float(tt))
         if tt.ndim > 0:
             x = np.broadcast_to(x, np.broadcast_shapes(tt.shape, x.shape[:-1]) + x.shape[-1:])
         p = self.value_gradient(x, tt)
-        g = self._system.g(x)
-        if x.ndim == 1:
-            gTp = p @ g
-        else:
-            gTp = np.einsum("...nm,...n->...m", g, p)
-        if self._sat:
-            return -self._a * np.tanh(gTp / self._scale)
-        return -0.5 * (gTp @ self._RinvT)
-
-
-    def _control1(self, x: FloatArray, t: float) -> FloatArray:
-        """One state (n,), one time: the same arithmetic with the fewest numpy calls."""
-        j, s = self._segment1(t)
-        m = (x[:, None] ** self._prange).take(self._flat).prod(axis=1)  # m(x), (M,)
-        p = (s ** self._kpow) @ (self._gcoef[j] @ m)  # dV/dx, (n,)
-        gTp = p @ self._system.g(x)
-        if self._sat:
-            return -self._a * np.tanh(gTp / self._scale)
-        return gTp @ self._Mu
-
-def hji_hamiltonian(
-    system: ContinuousTimeSystem,
-    cost: QuadraticCost,
-    x: ArrayLike,
-    dVdx: ArrayLike,
-    gamma: float,
-) -> tuple[FloatArray, FloatArray]:
-    """The HJI Hamiltonian at the saddle point, directly and through ghat ghat^T (tier C5).
-
-    Returns (H(x, dV/dx, u*, d*) evaluated with u* = -1/2 R^{-1} g^T dV/dx,
-    d* = 1/(2 gamma^2) k^T dV/dx, and dV/dx^T f + Q - dV/dx^T ghat ghat^T dV/dx), both (...).
-    """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(dVdx, dtype=float)
-    g, k = system.g(x), system.k(x)
-    u = cost.greedy_control(g, p)
-    d = np.einsum("...nq,...n->...q", k, p) / (2.0 * gamma**2)
-    direct = (
-        np.einsum("...n,...n->...", p, system.xdot(x, u, d))
-        + cost.state_cost(x) + cost.input_cost(u) - gamma**2 * np.sum(d * d, axis=-1)
-    )
-    N = 0.25 * g @ np.linalg.solve(cost.R, np.swapaxes(g, -1, -2)) - (
-        k @ np.swapaxes(k, -1, -2)
-    ) / (4.0 * gamma**2)
-    via_ghat = (
-        np.einsum("...n,...n->...", p, system.f(x)) + cost.state_cost(x)
-        - np.einsum("...i,...ij,...j->...", p, N, p)
-    )
-    return direct, via_ghat
+        return np.asarray(self._cost.greedy_control(self._system.g(x), p), dtype=float)

@@ -69,8 +69,8 @@ def test_C2_quadratic_basis_equals_riccati_de(rhs):
                        9.9: [0.1453, 0.1492, 0.2053]}.items():
         np.testing.assert_allclose(res.weights_at(t), printed, atol=6e-5)
     # exact basis: HJB residual on held-out states is at rounding level
-    assert res.hjb_residual_max < 1e-8
-    assert res.projection_residual == 0.0
+    assert res.stats["hjb_residual_max"] < 1e-8
+    assert res.stats["projection_residual"] == 0.0
 
 
 def test_terminal_matrix_and_random_mesh_match_riccati(rng):
@@ -86,7 +86,7 @@ def test_terminal_matrix_and_random_mesh_match_riccati(rng):
     # the NN feedback is the Riccati feedback, so its closed-loop cost is x0^T P(0) x0
     x0 = np.array([2.0, 2.0])
     cost = QuadraticCost(np.eye(2), np.eye(2))
-    traj = simulate_ct(system, res.control, x0, 10.0, cost, rtol=1e-10, atol=1e-12)
+    traj = simulate_ct(system, res.policy, x0, 10.0, cost, rtol=1e-10, atol=1e-12)
     J = traj.accumulated_cost + traj.states[-1] @ S @ traj.states[-1]
     assert J == pytest.approx(oracle.cost(x0), rel=1e-6)
 
@@ -102,7 +102,7 @@ def test_hji_quadratic_basis_equals_game_riccati_de():
     for t in (0.0, 10.0, 19.0):
         np.testing.assert_allclose(res.weights_at(t), basis.weights_from_P(oracle(t)), atol=1e-8)
     x = np.array([0.3, -0.2, 0.5, 0.1])
-    np.testing.assert_allclose(res.control(x, 0.0), -oracle.gain(0.0) @ x, atol=1e-8)
+    np.testing.assert_allclose(res.policy(x, 0.0), -oracle.gain(0.0) @ x, atol=1e-8)
     np.testing.assert_allclose(res.disturbance(x, 0.0), oracle.disturbance_gain(0.0) @ x,
                                atol=1e-8)
 
@@ -144,7 +144,7 @@ def test_chained_short_horizon_integrates_and_long_horizon_escapes():
     mesh = grid_mesh(-1, 1, 9, 3)
     res = solve_finite_horizon(_Chained(), cost, CHAINED_BASIS, mesh, 3.0)
     assert res.weights.shape == (201, 21) and np.all(np.isfinite(res.weights))
-    assert 0 < res.hjb_residual_rms < np.inf
+    assert 0 < res.stats["hjb_residual_rms"] < np.inf
     # seed-spec S1-05 "lesson from trials": Q = x^T x, R = I, phi = 0, 9^3 mesh, tf = 30 escapes
     with pytest.raises(BackwardEscapeError, match=r"at t = [0-9.]+ .*mesh.*basis.*horizon"):
         solve_finite_horizon(_Chained(), cost, CHAINED_BASIS, mesh, 30.0)
@@ -161,7 +161,7 @@ def test_constrained_controls_never_exceed_bounds(rng):
     assert res.rhs == "points"
     x = rng.uniform(-50, 50, size=(500, 3))
     for t in (0.0, 15.0, 29.9):
-        u = res.control(x, t)
+        u = res.policy(x, t)
         assert np.all(np.abs(u) <= bounds)  # tanh rounds to exactly 1 far out
         if t < 20:  # (near tf the weights -> w(tf) = 0 and nothing saturates)
             assert np.max(np.abs(u[:, 1])) > 0.99 * bounds[1]  # saturation reached far out
@@ -210,14 +210,14 @@ def test_terminal_cost_not_representable():
 
     with pytest.warns(TerminalProjectionWarning, match="projection residual"):
         res = solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, terminal_cost=phi)
-    assert res.projection_residual > 0.05
+    assert res.stats["projection_residual"] > 0.05
     with pytest.raises(InvalidParameterError, match="not representable"):
         solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, terminal_cost=phi,
                              options=FiniteHorizonOptions(on_unrepresentable="raise"))
     # representable phi: residual at rounding level and w(tf) exact
     res = solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0,
                                terminal_cost=lambda x: 3 * x[:, 0] ** 2 + x[:, 0] * x[:, 1])
-    assert res.projection_residual < 1e-12
+    assert res.stats["projection_residual"] < 1e-12
     np.testing.assert_allclose(res.terminal_weights, [3.0, 1.0, 0.0], atol=1e-12)
     with pytest.raises(ShapeError):
         solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0,
@@ -266,13 +266,13 @@ def test_fast_feedback_equals_control(method, bounded, rng):
     assert ff.interpolation_error < tol
     X = rng.uniform(-1.0, 1.0, size=(60, 3))
     T = rng.uniform(-0.2, 3.2, size=60)  # outside [t0, tf]: clipped, as control() does
-    T[:3] = [0.0, 3.0, float(res.dense.ts[5])]  # the ends and a step boundary of the solver
-    ref = np.stack([res.control(x, t) for x, t in zip(X, T, strict=True)])
+    T[:3] = [0.0, 3.0, float(res.weight_history.breaks[5])]  # the ends and a step boundary of the solver
+    ref = np.stack([res.policy(x, t) for x, t in zip(X, T, strict=True)])
     scale = np.abs(ref).max()
     single = np.stack([ff(x, t) for x, t in zip(X, T, strict=True)])
     np.testing.assert_allclose(single, ref, rtol=0, atol=tol * 10 * scale)
     np.testing.assert_allclose(ff(X, T), ref, rtol=0, atol=tol * 10 * scale)  # per-state times
-    np.testing.assert_allclose(ff(X.reshape(6, 10, 3), 1.7), res.control(X, 1.7).reshape(6, 10, 2),
+    np.testing.assert_allclose(ff(X.reshape(6, 10, 3), 1.7), res.policy(X, 1.7).reshape(6, 10, 2),
                                rtol=0, atol=tol * 10 * scale)  # batch, shared time
     np.testing.assert_allclose(ff.weights(T[:5]), np.stack([res.weights_at(t) for t in T[:5]]),
                                rtol=0, atol=tol * 10 * np.abs(res.weights).max())
@@ -296,7 +296,7 @@ def test_fast_feedback_generic_basis_and_closed_loop(rng):
     ff = res.fast_feedback
     assert not ff.polynomial
     X = rng.uniform(-1, 1, size=(20, 2))
-    ref = np.stack([res.control(x, 0.3) for x in X])
+    ref = np.stack([res.policy(x, 0.3) for x in X])
     np.testing.assert_allclose(ff(X, 0.3), ref, rtol=0, atol=1e-13 * np.abs(ref).max())
     np.testing.assert_allclose(ff(X[0], 0.3), ref[0], rtol=0, atol=1e-13 * np.abs(ref).max())
     # the closed-loop cost does not depend on which evaluator the simulation calls
