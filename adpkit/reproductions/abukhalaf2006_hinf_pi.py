@@ -46,6 +46,10 @@ class Config:
     the 45-term least squares oscillates and the outer loop does not settle), x0 = 0 (so the
     attenuation ratio is the L2-gain ratio), the simulation horizon (100 s from the figure axes)
     and the disturbance d(t) = 5 sin(t) e^{-t} and basis (Abu-Khalaf's papers, unverified).
+
+    ``lq``: the options of the two LQ runs (exact evaluation, default tolerances); ``nl``: of the
+    two nonlinear runs (region, mesh size, and a looser tolerance: the nonlinear least-squares
+    fixed point is approached linearly and slowly, and 1e-8 is enough for the feedback).
     """
 
     eps: float = 0.2
@@ -54,13 +58,10 @@ class Config:
     r: float = 1.0
     input_bound: float = 2.0
     pole_placement: tuple[float, float, float, float] = (-1.0, -1.5, -2.0, -2.5)
-    lq_n_mesh: int = 200
     basis_degrees: tuple[int, ...] = (2, 4)
-    region: float = 0.5
-    n_mesh: int = 1200
-    max_outer: int = 60
-    max_inner: int = 40
-    nl_tol: float = 1e-8
+    lq: HinfPIOptions = HinfPIOptions(n_mesh=200, max_outer=60, max_inner=40)
+    nl: HinfPIOptions = HinfPIOptions(region=0.5, n_mesh=1200, max_outer=60, max_inner=40,
+                                      tol_outer=1e-8, tol_inner=1e-8)
     disturbance_amplitude: float = 5.0
     x0: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     t_final: float = 100.0
@@ -80,14 +81,14 @@ def _closed_loop_hinf_norm(A, B, E, Q, R, K, n_freq: int = 4000) -> float:  # ty
 
 
 def _attenuation(result: HinfPIResult, rtac: RTAC, cost, cfg: Config):  # type: ignore[no-untyped-def]
-    """Simulate u = result.control under d(t); return t, X, U, d(t) and the ratio rho(t)."""
+    """Simulate u = result.policy under d(t); return t, X, U, d(t) and the ratio rho(t)."""
     amp = cfg.disturbance_amplitude
 
     def d_of(t: float) -> np.ndarray:
         return np.array([amp * np.sin(t) * np.exp(-t)])
 
     traj = simulate_ct(
-        rtac, lambda x, t: result.control(x), np.asarray(cfg.x0, float), cfg.t_final,
+        rtac, result.policy, np.asarray(cfg.x0, float), cfg.t_final,
         cost, n_samples=cfg.n_samples, disturbance=d_of, rtol=1e-9, atol=1e-11,
     )
     t = traj.t
@@ -111,36 +112,30 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     exact = game_care(A, B, E, Q, R, cfg.gamma)
     K_lqr = care(A, B, Q, R).K
     qb = QuadraticBasis(4)
-    lq_opts = HinfPIOptions(n_mesh=cfg.lq_n_mesh, max_outer=cfg.max_outer,
-                            max_inner=cfg.max_inner)
 
     # 1. LQ from the LQR gain (C3)
     lq = hinf_policy_iteration(lin, QuadraticCost(Q, R), qb, cfg.gamma, K_lqr,
-                               options=lq_opts, rng=rng)
+                               options=cfg.lq, rng=rng)
     # 2. LQ from the pole-placement gain (S1-07 caveat): losses are expected and recorded
     K_pp = ss.place_poles(A, B, list(cfg.pole_placement)).gain_matrix
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         pp = hinf_policy_iteration(lin, QuadraticCost(Q, R), qb, cfg.gamma, K_pp,
-                                   options=lq_opts, rng=rng)
+                                   options=cfg.lq, rng=rng)
     pp_norm = _closed_loop_hinf_norm(A, B, E, Q, R, K_pp)
     lqr_norm = _closed_loop_hinf_norm(A, B, E, Q, R, K_lqr)
 
     # 3. nonlinear RTAC, 45-term even polynomial basis, unconstrained and |u| <= bound
     basis = PolynomialBasis(4, cfg.basis_degrees)
-    # the nonlinear least-squares fixed point is approached linearly and slowly: a looser
-    # tolerance than the LQ runs (whose evaluation is exact) is enough for the feedback
-    nl_opts = HinfPIOptions(region=cfg.region, n_mesh=cfg.n_mesh, max_outer=cfg.max_outer,
-                            max_inner=cfg.max_inner, tol_outer=cfg.nl_tol, tol_inner=cfg.nl_tol)
     cost_nl = QuadraticCost(Q, R)
-    nl = hinf_policy_iteration(rtac, cost_nl, basis, cfg.gamma, K_lqr, options=nl_opts, rng=rng)
+    nl = hinf_policy_iteration(rtac, cost_nl, basis, cfg.gamma, K_lqr, options=cfg.nl, rng=rng)
     t, X_nl, U_nl, rho_nl = _attenuation(nl, rtac, cost_nl, cfg)
 
     a = float(cfg.input_bound)
     cost_c = TanhSaturatedCost(Q, R, [a])
     con = hinf_policy_iteration(
         rtac, cost_c, basis, cfg.gamma, lambda x: -a * np.tanh(x @ K_lqr.T / a),
-        options=nl_opts, rng=rng,
+        options=cfg.nl, rng=rng,
     )
     _, X_c, U_c, rho_c = _attenuation(con, rtac, cost_c, cfg)
 
@@ -171,7 +166,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "nl_n_outer": float(nl.n_outer),
         "nl_outer_monotone": float(nl.outer_monotone),
         "nl_inner_monotone": float(nl.inner_monotone),
-        "nl_hji_residual": nl.hji_residual,
+        "nl_hji_residual": nl.stats["hji_residual"],
         "nl_quadratic_part_rel_error": float(np.max(np.abs(P_nl - exact.P)) / scale),
         "nl_attenuation_final": float(rho_nl[-1]),
         "nl_attenuation_max": float(np.max(rho_nl)),
@@ -179,7 +174,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "nl_max_abs_state": float(np.max(np.abs(X_nl))),
         "con_converged": float(con.converged),
         "con_n_outer": float(con.n_outer),
-        "con_hji_residual": con.hji_residual,
+        "con_hji_residual": con.stats["hji_residual"],
         "con_quadratic_part_rel_error": float(np.max(np.abs(P_c - exact.P)) / scale),
         "con_attenuation_final": float(rho_c[-1]),
         "con_attenuation_max": float(np.max(rho_c)),
@@ -193,12 +188,12 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "inner loop (the worst case of a fixed u0) has no stabilizing solution: disturbance "
         f"iterates destabilize the loop ({len(pp.stability_losses)} times) and it stops at "
         f"max_inner; the LQR u0 has norm {lqr_norm:.4g}.",
-        f"Nonlinear runs: region [-{cfg.region:g}, {cfg.region:g}]^4 with {cfg.n_mesh} uniform "
-        "random mesh points (UNKNOWN in the spec; a larger region makes the outer loop "
+        f"Nonlinear runs: region [-{cfg.nl.region:g}, {cfg.nl.region:g}]^4 with {cfg.nl.n_mesh} "
+        "uniform random mesh points (UNKNOWN in the spec; a larger region makes the outer loop "
         "oscillate with this basis); the 45-term even basis of degrees 2 and 4 and "
         "d(t) = 5 sin(t) e^{-t} are from the literature, unverified; x0 = 0 is a choice.",
         f"The simulated states reach |x| = {np.max(np.abs(X_nl)):.3g}, outside the mesh region "
-        f"(half-width {cfg.region:g}): there the feedback extrapolates the polynomial value.",
+        f"(half-width {cfg.nl.region:g}): there the feedback extrapolates the polynomial value.",
         "The nonlinear values are least-squares approximations: their monotonicity is reported, "
         "not required (the proofs are for the exact value functions).",
         "S1-08 reports attenuation ~16 (unconstrained) and ~10 (constrained) for its own, "
@@ -313,6 +308,7 @@ EXPERIMENT = register(
         run=run,
         plot=plot,
         checks=checks,
-        quick={"n_mesh": 600, "max_outer": 40, "t_final": 30.0, "n_samples": 1201},
+        quick={"nl.n_mesh": 600, "lq.max_outer": 40, "nl.max_outer": 40, "t_final": 30.0,
+               "n_samples": 1201},
     )
 )

@@ -32,12 +32,13 @@ from adpkit._typing import FloatArray
 from adpkit._validation import check_option
 from adpkit.bases import PolynomialBasis
 from adpkit.costs import QuadraticCost, TanhSaturatedCost
-from adpkit.errors import BackwardEscapeError, MissingDependencyError
+from adpkit.errors import MissingDependencyError
 from adpkit.mesh import grid_mesh
 from adpkit.oracles.finite_horizon import riccati_de
 from adpkit.reproductions.base import Check, Experiment, Result, register
 from adpkit.reproductions.paper_factories import CHAINED_EXPONENTS, chained_basis
 from adpkit.simulate import simulate_ct
+from adpkit.solution import Status
 from adpkit.solvers.finite_horizon import (
     FiniteHorizonOptions,
     FiniteHorizonResult,
@@ -140,6 +141,7 @@ class Config:
     [-0.5, 0.5]^3: median 1.1 %, p99 6.0 %, max 6.9 %; constrained 1.1 / 5.6 / 6.6 %);
     max_gap_pct_extended: on the extended basis's (issue 5's goal, 0.5 %; measured max 0.048 %,
     constrained 0.042 %). median_gap_pct: on the paper basis's median gap (measured 1.1 %).
+    solver: the weight-ODE options (the escape and extended-basis runs skip the validation).
     """
 
     t_final: float = 3.0
@@ -158,6 +160,7 @@ class Config:
     max_gap_pct: float = 10.0
     max_gap_pct_extended: float = 0.5
     median_gap_pct: float = 2.0
+    solver: FiniteHorizonOptions = FiniteHorizonOptions()
 
 
 def make_cost(config: Any, bounds: tuple[float, ...] | None) -> QuadraticCost | TanhSaturatedCost:
@@ -177,15 +180,15 @@ def run_chained(config: Any, rng: np.random.Generator, bounds: tuple[float, ...]
     mesh = grid_mesh(-config.mesh_half_width, config.mesh_half_width, config.mesh_per_axis, 3)
     S = config.terminal_weight * np.eye(3)
     res = solve_finite_horizon(system, cost, basis, mesh, config.t_final, terminal_cost=S,
-                               options=FiniteHorizonOptions())
+                               options=config.solver)
     x0 = np.array(config.x0, dtype=float)
     J, traj = res.closed_loop_cost(x0, fast=True)
     metrics: dict[str, float] = {
         "closed_loop_cost": float(J),
         "predicted_cost": float(res.value(x0, res.t0)),
-        "hjb_residual_relative": res.hjb_residual_relative,
-        "hjb_residual_max": res.hjb_residual_max,
-        "solve_seconds": res.solve_seconds,
+        "hjb_residual_relative": res.stats["hjb_residual_relative"],
+        "hjb_residual_max": res.stats["hjb_residual_max"],
+        "solve_seconds": res.stats["solve_seconds"],
         "max_abs_u1": float(np.max(np.abs(traj.inputs[:, 0]))),
         "max_abs_u2": float(np.max(np.abs(traj.inputs[:, 1]))),
         "final_state_norm": float(np.linalg.norm(traj.states[-1])),
@@ -201,13 +204,14 @@ def run_chained(config: Any, rng: np.random.Generator, bounds: tuple[float, ...]
            "; eq. 21 + x1 x2 x3, NOT the paper's basis)"),
     ]
     if config.escape_horizon > config.t_final:
-        try:
-            solve_finite_horizon(system, cost, basis, mesh, config.escape_horizon,
-                                 terminal_cost=S, options=FiniteHorizonOptions(n_validation=0))
+        long = solve_finite_horizon(system, cost, basis, mesh, config.escape_horizon,
+                                    terminal_cost=S, options=config.solver.replace(n_validation=0),
+                                    throw=False)
+        if long.status is not Status.ESCAPED:
             metrics["escape_time"] = float("nan")
             notes.append(f"no backward escape over tf = {config.escape_horizon}")
-        except BackwardEscapeError as exc:
-            t_esc = float(str(exc).split("at t = ")[1].split()[0])
+        else:
+            t_esc = float(f"{long.stats['escape_time']:.6g}")  # 6 digits, as in its message
             metrics["escape_time"] = t_esc
             notes.append(f"over tf = {config.escape_horizon} the weight ODE escapes in backward "
                          f"time at t = {t_esc:.4g} (seed-spec S1-05 lesson reproduced)")
@@ -234,7 +238,7 @@ def run_chained(config: Any, rng: np.random.Generator, bounds: tuple[float, ...]
     other = "paper_x1x2x3" if config.basis == "paper" else "paper"
     if config.compare_extended:
         res2 = solve_finite_horizon(system, cost, make_basis(other), mesh, config.t_final,
-                                    terminal_cost=S, options=FiniteHorizonOptions(n_validation=0))
+                                    terminal_cost=S, options=config.solver.replace(n_validation=0))
         J2, _ = res2.closed_loop_cost(X0, fast=True)
         gap2 = 100.0 * (J2 - J_nlp) / J_nlp
         key = "ext_gap_pct" if other == "paper_x1x2x3" else "paper_gap_pct"

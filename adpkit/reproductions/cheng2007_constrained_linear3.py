@@ -34,7 +34,8 @@ class Config:
     [-0.2, 0.2]^3. (S1-09a lesson: [-0.5, 0.5]^3 integrates over 30 s, [-1, 1]^3 escapes; but
     on [-0.5, 0.5]^3 the quadratic basis fits the saturated value poorly, NLP gap about 8%
     median / 21% max, while [-0.2, 0.2]^3 gives 0.2% / 0.45%.) tf = 30 from the axes. NLP
-    comparison from n_initial_states uniform in [-x0_half_width, x0_half_width]^3."""
+    comparison from n_initial_states uniform in [-x0_half_width, x0_half_width]^3. solver: the
+    weight-ODE options."""
 
     t_final: float = 30.0
     x0: tuple[float, float, float] = (2.0, 1.0, -2.0)
@@ -50,6 +51,7 @@ class Config:
     max_gap_pct: float = 1.0
     u1_bound: float = BOUNDS[0]
     u2_bound: float = BOUNDS[1]
+    solver: FiniteHorizonOptions = FiniteHorizonOptions()
 
 
 def _solve(config: Config, t_final: float):  # type: ignore[no-untyped-def]
@@ -59,7 +61,7 @@ def _solve(config: Config, t_final: float):  # type: ignore[no-untyped-def]
     mesh = grid_mesh(-config.mesh_half_width, config.mesh_half_width, config.mesh_per_axis, 3)
     res = solve_finite_horizon(system, cost, QuadraticBasis(3, "squares_first"), mesh, t_final,
                                terminal_cost=config.terminal_weight * np.eye(3),
-                               options=FiniteHorizonOptions())
+                               options=config.solver)
     return system, cost, res
 
 
@@ -71,7 +73,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         care(A28, B28, config.q * np.eye(3), config.r * np.eye(2)).P)
     metrics = {
         "closed_loop_cost": float(J),
-        "hjb_residual_relative": res.hjb_residual_relative,
+        "hjb_residual_relative": res.stats["hjb_residual_relative"],
         "u1_bound_margin": float(config.u1_bound - np.max(np.abs(traj.inputs[:, 0]))),
         "u2_bound_margin": float(config.u2_bound - np.max(np.abs(traj.inputs[:, 1]))),
         "state_min": float(traj.states.min()), "state_max": float(traj.states.max()),

@@ -30,14 +30,14 @@ PRINTED = {0.0: (3.1610, 5.6467, 3.6777), 9.5: (2.6733, 5.4665, 3.6106),
 class Config:
     """terminal_weight s (phi = s x^T x) is UNKNOWN: 0 (the S1-03 check values need it); the
     spec's guess from the Fig. 1 axis is 10. x0 = [2, 2] is inferred from the figures; Q = R = I
-    assumed; tf = 10 from the time axes. mesh: grid on [-1, 1]^2 (any mesh of rank 3 is exact)."""
+    assumed; tf = 10 from the time axes. mesh: grid on [-1, 1]^2 (any mesh of rank 3 is exact).
+    solver: the weight-ODE options (DOP853 at rtol = atol = 1e-12 for the 1e-8 C2 check)."""
 
     t_final: float = 10.0
     x0: tuple[float, float] = (2.0, 2.0)
     terminal_weight: float = 0.0
     mesh_per_axis: int = 5
-    rtol: float = 1e-12
-    atol: float = 1e-12
+    solver: FiniteHorizonOptions = FiniteHorizonOptions(method="DOP853", rtol=1e-12, atol=1e-12)
 
 
 def run(config: Config, rng: np.random.Generator) -> Result:
@@ -45,16 +45,15 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     cost = QuadraticCost(np.eye(2), np.eye(2))
     basis = QuadraticBasis(2)
     S = config.terminal_weight * np.eye(2)
-    opts = FiniteHorizonOptions(method="DOP853", rtol=config.rtol, atol=config.atol)
     res = solve_finite_horizon(system, cost, basis, grid_mesh(-1, 1, config.mesh_per_axis, 2),
-                               config.t_final, terminal_cost=S, options=opts)
+                               config.t_final, terminal_cost=S, options=config.solver)
     oracle = riccati_de(A18, B18, np.eye(2), np.eye(2), config.t_final, terminal_weight=S)
     w_ric = np.stack([basis.weights_from_P(P) for P in oracle(res.t)])
     x0 = np.array(config.x0)
     J, traj = res.closed_loop_cost(x0, n_samples=501, rtol=1e-10, atol=1e-12)
     metrics = {
         "weight_error_max": float(np.max(np.abs(res.weights - w_ric))),
-        "hjb_residual_max": res.hjb_residual_max,
+        "hjb_residual_max": res.stats["hjb_residual_max"],
         "closed_loop_cost": float(J),
         "riccati_cost": float(oracle.cost(x0)),
         "cost_rel_error": float(abs(J - oracle.cost(x0)) / oracle.cost(x0)),

@@ -32,7 +32,7 @@ class Config:
     of the run); d(t) = d_amplitude sin(t) exp(-t) with amplitude 5 (literature, unverified);
     basis: all monomials of degrees 2 and 4 (45 terms, literature, unverified); mesh:
     mesh_per_axis^4 grid on [-mesh_half_width, mesh_half_width]^4 (0.5: on [-1, 1]^4 the ODE
-    escapes in backward time near t = 91)."""
+    escapes in backward time near t = 91). solver: the weight-ODE options."""
 
     eps: float = 0.2
     gamma: float = 10.0
@@ -43,10 +43,11 @@ class Config:
     mesh_half_width: float = 0.5
     mesh_per_axis: int = 7
     n_samples: int = 2001
+    solver: FiniteHorizonOptions = FiniteHorizonOptions()
 
 
 def _closed_loop(res, system, cost, config, d_of):  # type: ignore[no-untyped-def]
-    traj = simulate_ct(system, res.control, np.array(config.x0, float), config.t_final, cost,
+    traj = simulate_ct(system, res.policy, np.array(config.x0, float), config.t_final, cost,
                        n_samples=config.n_samples, disturbance=d_of)
     zz = cost.stage(traj.states, traj.inputs)
     dd = np.array([float(np.sum(np.asarray(d_of(t)) ** 2)) for t in traj.t])
@@ -73,7 +74,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     for tag, cost in (("unc", QuadraticCost(Q, np.eye(1))),
                       ("con", TanhSaturatedCost(Q, np.eye(1), [config.u_bound]))):
         res = solve_finite_horizon(system, cost, basis, mesh, config.t_final, gamma=config.gamma,
-                                   options=FiniteHorizonOptions())
+                                   options=config.solver)
         traj, ratio = _closed_loop(res, system, cost, config, d_of)
         late = traj.t >= 1.0
         metrics.update({
@@ -81,10 +82,10 @@ def run(config: Config, rng: np.random.Generator) -> Result:
             f"{tag}_attenuation_final": float(ratio[-1]),
             f"{tag}_max_abs_u": float(np.max(np.abs(traj.inputs))),
             f"{tag}_max_abs_state": float(np.max(np.abs(traj.states))),
-            f"{tag}_hjb_residual_relative": res.hjb_residual_relative,
+            f"{tag}_hjb_residual_relative": res.stats["hjb_residual_relative"],
             f"{tag}_quadratic_weights_rel_diff_game_riccati": float(
                 np.linalg.norm(res.weights[0, :10] - w_game) / np.linalg.norm(w_game)),
-            f"{tag}_solve_seconds": res.solve_seconds,
+            f"{tag}_solve_seconds": res.stats["solve_seconds"],
         })
         x_probe = np.array([0.2, 0.0, -0.2, 0.1])
         arrays.update({f"{tag}_t": res.t, f"{tag}_weights": res.weights,

@@ -11,24 +11,36 @@ Algorithm 1 (Abu-Khalaf, Lewis & Huang 2006), gamma fixed, u_0 stabilizing:
             0 = dV_i^j/dx^T (f + g u_j + k d_i) + h^T h + W(u_j) - gamma^2 |d_i|^2          (PE)
         disturbance update   d_{i+1} = 1/(2 gamma^2) k^T dV_i^j/dx                          (D)
       until w_i^j converges (V_inf^j);
-    control update  u_{j+1} = -1/2 R^{-1} g^T dV_inf^j/dx        (unconstrained)             (U)
-                    u_{j+1} = -A tanh(R^{-1} g^T dV_inf^j/dx / (2A))   (|u| <= A, S1-09)
+    control update  u_{j+1} = the cost's greedy control of V_inf^j                           (U)
+                    (-1/2 R^{-1} g^T dV/dx unconstrained; -A tanh(R^{-1} g^T dV/dx / (2A)) for
+                    |u| <= A, S1-09)
     until w_inf^j converges: V_inf^inf solves the HJI
             0 = dV/dx^T f + h^T h - 1/4 dV/dx^T (g R^{-1} g^T - k k^T / gamma^2) dV/dx.
 
+The saddle-point disturbance (D) and the Hamiltonian of the HJI residual come from
+:mod:`adpkit.hamiltonian`, the greedy control (U) from the cost object.
+
 Policy evaluation (PE) is solved by least squares on a mesh x_1..x_p of the region Omega:
 with Theta[p, l] = (d sigma_l/dx (x_p))^T xdot_p and y_p = -(h^T h + W(u_j) - gamma^2 |d_i|^2),
-w = argmin |Theta w - y|^2 (``numpy.linalg.lstsq``; rank deficiency raises
-InsufficientExcitationError). With a quadratic basis on a linear system (PE) is a Lyapunov
-equation and the mesh solution is exact, so the iteration reaches the game ARE (tier C3).
+w = argmin |Theta w - y|^2 by :func:`adpkit._linalg.full_rank_lstsq` (the library's one
+full-rank rule, tolerance ``rank_rtol``; rank deficiency is status NOT_EXCITED). With a
+quadratic basis on a linear system (PE) is a Lyapunov equation and the mesh solution is exact,
+so the iteration reaches the game ARE (tier C3).
 
 Properties (slide 34): inner values increase, V_i^j <= V_{i+1}^j (the RAS shrinks); outer values
 decrease, V_inf^j >= V_inf^{j+1}. Both are recorded at held-out evaluation states and reported as
 ``inner_monotone`` / ``outer_monotone``. The caveat of S1-07: a disturbance iterate can make the
 closed loop f + g u_j + k d_i unstable (from a pole-placement u_0 in the RTAC trials); every
 evaluated closed loop is checked through the eigenvalues of its Jacobian at x = 0 (exact for
-linear systems, local otherwise) and a loss of stability is reported (warning, or an error with
-``on_instability="raise"``). A non-stabilizing u_0 is refused with NotStabilizingError.
+linear systems, local otherwise) and a loss of stability is reported (warning, or status
+NOT_STABILIZING with ``on_instability="raise"``).
+
+Status: SUCCESS when both loops met their tolerances; MAX_ITER when the outer loop hit
+``max_outer`` or an inner loop hit ``max_inner``; NOT_STABILIZING when u_0 (with d = 0) is not
+stable at x = 0 (no iteration is run: the weights are NaN) or, with ``on_instability="raise"``,
+an evaluated closed loop is not; NOT_EXCITED for a rank-deficient regression; DIVERGED for
+non-finite weights. ``throw=True`` raises the status's error (MAX_ITER warns), ``throw=False``
+returns the solution as far as it got.
 
 Reference: M. Abu-Khalaf, F. L. Lewis, J. Huang, "Policy iterations on the Hamilton-Jacobi-Isaacs
 equation for H-infinity state feedback control with input saturation," IEEE TAC 51(12), 2006.
@@ -43,9 +55,10 @@ from typing import Any, Literal
 
 import numpy as np
 
+from adpkit._linalg import as_generator, full_rank_lstsq
 from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, check_option, check_positive
+from adpkit._validation import as_float_array, check_positive
 from adpkit.bases.base import Basis
 from adpkit.bases.polynomial import QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
@@ -53,23 +66,35 @@ from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import (
     ConvergenceWarning,
     DivergenceError,
-    InsufficientExcitationError,
     InvalidParameterError,
     NotStabilizingError,
     ShapeError,
 )
+from adpkit.hamiltonian import optimal_hamiltonian, saddle_point_disturbance
+from adpkit.options import Options, option, resolve_options
+from adpkit.solution import Solution, Status, finish, status_of
+from adpkit.solvers.finite_horizon import casadi_greedy_control
 from adpkit.systems.base import ContinuousTimeSystem, numerical_jacobian
+
+__all__ = [
+    "HinfPIOptions",
+    "HinfPIResult",
+    "StabilityLoss",
+    "closed_loop_eigenvalues",
+    "hinf_policy_iteration",
+    "hji_residual",
+]
 
 Policy = Callable[[FloatArray], FloatArray]
 
 
 @dataclass(frozen=True)
-class HinfPIOptions:
+class HinfPIOptions(Options):
     """Options of :func:`hinf_policy_iteration`.
 
     Attributes
     ----------
-    max_outer, max_inner : iteration limits of the control and disturbance loops.
+    max_outer, max_inner : iteration limits of the control and disturbance loops (>= 1).
     tol_outer, tol_inner : stop when max |w_new - w_old| <= tol * max(1, max |w_new|).
     region : half-width of the box Omega = [-region, region]^n (scalar or one per state) from
         which the mesh and the evaluation states are drawn uniformly.
@@ -77,22 +102,25 @@ class HinfPIOptions:
     mesh : explicit (p, n) mesh; overrides ``region`` / ``n_mesh`` for the least squares.
     n_eval : number of held-out evaluation states for the values and the HJI residual.
     monotone_tol : relative slack in the monotonicity checks.
-    on_instability : "warn" (default), "raise" (NotStabilizingError) or "ignore" when an
+    on_instability : "warn" (default), "raise" (status NOT_STABILIZING) or "ignore" when an
         evaluated closed loop f + g u_j + k d_i is not stable at x = 0.
-    rank_rtol : smallest admissible singular value ratio of the regression matrix.
+    rank_rtol : relative singular-value cut-off of the rank check of the regression matrix
+        Theta (:func:`adpkit._linalg.full_rank_lstsq`: singular values of the
+        column-equilibrated Theta below rank_rtol x the largest count as zero); None: the
+        module default max(p, L) eps.
     """
 
-    max_outer: int = 50
-    max_inner: int = 100
-    tol_outer: float = 1e-11
-    tol_inner: float = 1e-11
-    region: float | tuple[float, ...] = 1.0
-    n_mesh: int | None = None
+    max_outer: int = option(50, ge=1)
+    max_inner: int = option(100, ge=1)
+    tol_outer: float = option(1e-11, gt=0)
+    tol_inner: float = option(1e-11, gt=0)
+    region: float | tuple[float, ...] = option(1.0, gt=0)
+    n_mesh: int | None = option(None, ge=1)
     mesh: Any = None
-    n_eval: int = 64
-    monotone_tol: float = 1e-9
+    n_eval: int = option(64, ge=1)
+    monotone_tol: float = option(1e-9, ge=0)
     on_instability: Literal["warn", "raise", "ignore"] = "warn"
-    rank_rtol: float = 1e-12
+    rank_rtol: float | None = option(1e-12, gt=0, lt=1)
 
 
 @dataclass(frozen=True)
@@ -104,13 +132,65 @@ class StabilityLoss:
     max_real_eigenvalue: float
 
 
-@dataclass(frozen=True)
-class HinfPIResult:
+def _dVdx(basis: Basis, w: FloatArray, x: FloatArray) -> FloatArray:
+    return np.einsum("...ln,l->...n", basis.jacobian(x), w)
+
+
+class GreedyControl:
+    """u(x) = the cost's greedy control of V = w^T sigma(x) (U), batched (..., n) -> (..., m)."""
+
+    def __init__(self, system: Any, cost: Any, basis: Basis, w: FloatArray) -> None:
+        self.system, self.cost, self.basis, self.w = system, cost, basis, w
+
+    def __call__(self, x: FloatArray) -> FloatArray:
+        x = np.asarray(x, dtype=float)
+        return np.asarray(
+            self.cost.greedy_control(self.system.g(x), _dVdx(self.basis, self.w, x)), float
+        )
+
+
+class SaddleDisturbance:
+    """d(x) = 1/(2 gamma^2) k^T dV/dx of V = w^T sigma(x) (D), batched (..., n) -> (..., q)."""
+
+    def __init__(self, system: Any, basis: Basis, w: FloatArray, gamma: float) -> None:
+        self.system, self.basis, self.w, self.gamma = system, basis, w, gamma
+
+    def __call__(self, x: FloatArray) -> FloatArray:
+        x = np.asarray(x, dtype=float)
+        return saddle_point_disturbance(self.system.k(x), _dVdx(self.basis, self.w, x),
+                                        self.gamma)
+
+
+class ZeroDisturbance:
+    """d(x) = 0, (..., n) -> (..., q)."""
+
+    def __init__(self, q: int) -> None:
+        self.q = q
+
+    def __call__(self, x: FloatArray) -> FloatArray:
+        return np.zeros(np.shape(x)[:-1] + (self.q,))
+
+
+class LinearFeedback:
+    """u(x) = -K0 x, batched."""
+
+    def __init__(self, K0: FloatArray) -> None:
+        self.K0 = K0
+
+    def __call__(self, x: FloatArray) -> FloatArray:
+        return -np.asarray(x, float) @ self.K0.T
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class HinfPIResult(Solution):
     """Outcome of :func:`hinf_policy_iteration`.
+
+    ``policy(x, t=None)`` is the control of the final value (U) (time-invariant: t is ignored),
+    ``value(x, t=None)`` the final value V(x) = w^T sigma(x).
 
     Attributes
     ----------
-    weights : (L,) final value weights w, V(x) = w^T sigma(x).
+    weights : (L,) final value weights w, V(x) = w^T sigma(x) (NaN when no iteration ran).
     outer_weights : (J, L) w_inf^j for each outer iteration j.
     inner_weights : per outer iteration, (I_j, L) the inner weights w_i^j.
     inner_values : per outer iteration, (I_j, n_eval) V_i^j at ``eval_states``.
@@ -119,10 +199,12 @@ class HinfPIResult:
     outer_monotone : the outer sequence is nonincreasing at every evaluation state.
     inner_monotone_by_outer : the inner check per outer iteration.
     stability_losses : evaluated closed loops found unstable at x = 0.
-    hji_residual : max |HJI(V)| at the evaluation states with the saddle policies of V.
     eval_states : (n_eval, n) held-out states.
-    converged : both loops met their tolerances.
-    message : how the run ended.
+    gamma, basis, system, cost : the problem solved.
+    status, message, n_iter (outer iterations), stats : see :class:`~adpkit.solution.Solution`;
+        ``stats``: ``hji_residual`` (max |HJI(V)| at the evaluation states with the saddle
+        policies of V; NaN when no iteration ran), ``n_policy_evaluations``,
+        ``max_condition`` (largest condition number of the column-equilibrated Theta).
     """
 
     weights: FloatArray
@@ -134,10 +216,7 @@ class HinfPIResult:
     outer_monotone: bool
     inner_monotone_by_outer: tuple[bool, ...]
     stability_losses: tuple[StabilityLoss, ...]
-    hji_residual: float
     eval_states: FloatArray
-    converged: bool
-    message: str
     gamma: float
     basis: Basis = field(repr=False)
     system: ContinuousTimeSystem = field(repr=False)
@@ -158,44 +237,29 @@ class HinfPIResult:
             raise InvalidParameterError("P is defined only for a QuadraticBasis")
         return self.basis.P_from_weights(self.weights)
 
-    def value(self, x: ArrayLike) -> FloatArray:
-        """V(x) = w^T sigma(x), (..., n) -> (...)."""
+    def value(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """V(x) = w^T sigma(x), (..., n) -> (...); t is ignored (time-invariant)."""
         return self.basis.value(self.weights, x)
 
-    def control(self, x: ArrayLike) -> FloatArray:
-        """u(x) of the final value (U), (..., n) -> (..., m)."""
-        return _control(self.system, self.cost, self.basis, self.weights)(np.asarray(x, float))
+    def policy(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """u(x) of the final value (U), (..., n) -> (..., m); t is ignored (time-invariant)."""
+        return GreedyControl(self.system, self.cost, self.basis, self.weights)(
+            np.asarray(x, float))
 
     def disturbance(self, x: ArrayLike) -> FloatArray:
         """Worst disturbance d(x) = 1/(2 gamma^2) k^T dV/dx of the final value, (..., q)."""
-        return _disturbance(self.system, self.basis, self.weights, self.gamma)(
-            np.asarray(x, float)
-        )
+        return SaddleDisturbance(self.system, self.basis, self.weights, self.gamma)(
+            np.asarray(x, float))
 
+    def _casadi_n_states(self) -> int:
+        return int(self.system.n_states)
 
-def _dVdx(basis: Basis, w: FloatArray, x: FloatArray) -> FloatArray:
-    return np.einsum("...ln,l->...n", basis.jacobian(x), w)
+    def _casadi_policy(self, x: Any, t: Any) -> Any:
+        from adpkit._casadi import require_casadi
 
-
-def _control(system: Any, cost: Any, basis: Basis, w: FloatArray) -> Policy:
-    def u(x: FloatArray) -> FloatArray:
-        return cost.greedy_control(system.g(x), _dVdx(basis, w, x))
-
-    return u
-
-
-def _disturbance(system: Any, basis: Basis, w: FloatArray, gamma: float) -> Policy:
-    def d(x: FloatArray) -> FloatArray:
-        return np.einsum("...nq,...n->...q", system.k(x), _dVdx(basis, w, x)) / (2 * gamma**2)
-
-    return d
-
-
-def _zero_disturbance(q: int) -> Policy:
-    def d(x: FloatArray) -> FloatArray:
-        return np.zeros(x.shape[:-1] + (q,))
-
-    return d
+        ca = require_casadi()
+        return casadi_greedy_control(self.system, self.cost, self.basis, x,
+                                     ca.DM(self.weights))
 
 
 def _as_policy(u0: Any, n: int, m: int) -> Policy:
@@ -205,11 +269,7 @@ def _as_policy(u0: Any, n: int, m: int) -> Policy:
     K0 = np.atleast_2d(K0)
     if K0.shape != (m, n):
         raise ShapeError(f"u0 as a gain K0 (u = -K0 x) must have shape ({m}, {n}), got {K0.shape}")
-
-    def u(x: FloatArray) -> FloatArray:
-        return -np.asarray(x, float) @ K0.T
-
-    return u
+    return LinearFeedback(K0)
 
 
 def closed_loop_eigenvalues(system: Any, u: Policy, d: Policy) -> FloatArray:
@@ -222,6 +282,44 @@ def closed_loop_eigenvalues(system: Any, u: Policy, d: Policy) -> FloatArray:
     return np.linalg.eigvals(numerical_jacobian(F, np.zeros((1, n)))[0])
 
 
+def _check_problem(system: Any, cost: Any, basis: Basis, gamma: float) -> tuple[int, int, int]:
+    check_positive("gamma", float(gamma))
+    n, m = int(system.n_states), int(system.n_inputs)
+    q = int(getattr(system, "n_disturbances", 0))
+    if q < 1:
+        raise InvalidParameterError(
+            f"system must have a disturbance input k(x) (n_disturbances >= 1), got {q}"
+        )
+    if not isinstance(cost, QuadraticCost | TanhSaturatedCost):
+        raise InvalidParameterError(
+            f"cost must be a QuadraticCost or TanhSaturatedCost, got {type(cost).__name__}"
+        )
+    if cost.n_states != n or cost.n_inputs != m:
+        raise ShapeError(
+            f"cost is for (n, m) = ({cost.n_states}, {cost.n_inputs}), system has ({n}, {m})"
+        )
+    if basis.n_inputs != n:
+        raise ShapeError(f"basis must take {n} states, takes {basis.n_inputs}")
+    return n, m, q
+
+
+def _mesh_and_eval_states(
+    opt: HinfPIOptions, n: int, L: int, rng: np.random.Generator
+) -> tuple[FloatArray, FloatArray]:
+    region_in = np.asarray(opt.region, dtype=float)
+    if region_in.ndim > 1 or region_in.size not in (1, n):
+        raise ShapeError(f"region must be a scalar or have {n} entries, got {opt.region!r}")
+    region = np.broadcast_to(region_in, (n,))
+    if opt.mesh is not None:
+        X = as_float_array("mesh", opt.mesh, ndim=2)
+        if X.shape[1] != n:
+            raise ShapeError(f"mesh must have shape (p, {n}), got {X.shape}")
+    else:
+        p = max(200, 20 * L) if opt.n_mesh is None else int(opt.n_mesh)
+        X = rng.uniform(-region, region, size=(p, n))
+    return X, rng.uniform(-region, region, size=(int(opt.n_eval), n))
+
+
 def hinf_policy_iteration(
     system: ContinuousTimeSystem,
     cost: QuadraticCost | TanhSaturatedCost,
@@ -229,8 +327,10 @@ def hinf_policy_iteration(
     gamma: float,
     u0: ArrayLike | Policy,
     *,
+    rng: np.random.Generator | int | None = None,
     options: HinfPIOptions | None = None,
-    rng: np.random.Generator | None = None,
+    throw: bool = True,
+    **kwargs: Any,
 ) -> HinfPIResult:
     """H-infinity policy iteration (Algorithm 1 of Abu-Khalaf, Lewis & Huang 2006).
 
@@ -242,8 +342,11 @@ def hinf_policy_iteration(
     gamma : attenuation level > 0.
     u0 : initial stabilizing control, a gain K0 of shape (m, n) (u = -K0 x) or a batched
         callable x (..., n) -> (..., m).
-    options : :class:`HinfPIOptions`.
-    rng : numpy Generator for the mesh and the evaluation states (default seed 0).
+    rng : numpy Generator or int seed for the mesh and the evaluation states (required:
+        nothing is seeded silently; the evaluation states are drawn even with ``mesh`` given).
+    options : :class:`HinfPIOptions`; or its fields as keywords.
+    throw : raise on failure (see the module docstring); False returns the solution with its
+        status.
 
     Returns
     -------
@@ -253,62 +356,29 @@ def hinf_policy_iteration(
     ------
     NotStabilizingError
         u0 (with d = 0) is not stable at x = 0, or an evaluated closed loop loses stability
-        with ``on_instability="raise"``.
-    InvalidParameterError
-        u0 violates the input bounds of a TanhSaturatedCost on the mesh.
+        with ``on_instability="raise"`` (``throw=True``).
     InsufficientExcitationError
-        The mesh regression matrix is rank deficient for the basis.
+        The mesh regression matrix is rank deficient for the basis (``throw=True``).
     DivergenceError
-        Non-finite weights.
+        Non-finite weights (``throw=True``).
+    InvalidParameterError
+        Bad input, whatever ``throw``: u0 violates the input bounds of a TanhSaturatedCost on
+        the mesh, bad options, a missing rng.
     """
-    opt = HinfPIOptions() if options is None else options
-    check_option("on_instability", opt.on_instability, ("warn", "raise", "ignore"))
-    rng = np.random.default_rng(0) if rng is None else rng
-    gamma = check_positive("gamma", float(gamma))
-    n, m = int(system.n_states), int(system.n_inputs)
-    q = int(getattr(system, "n_disturbances", 0))
-    if q < 1:
-        raise InvalidParameterError(
-            f"system must have a disturbance input k(x) (n_disturbances >= 1), got {q}"
-        )
-    if not isinstance(cost, (QuadraticCost, TanhSaturatedCost)):
-        raise InvalidParameterError(
-            f"cost must be a QuadraticCost or TanhSaturatedCost, got {type(cost).__name__}"
-        )
-    if cost.n_states != n or cost.n_inputs != m:
-        raise ShapeError(
-            f"cost is for (n, m) = ({cost.n_states}, {cost.n_inputs}), system has ({n}, {m})"
-        )
-    if basis.n_inputs != n:
-        raise ShapeError(f"basis must take {n} states, takes {basis.n_inputs}")
+    opt = resolve_options(HinfPIOptions, options, kwargs)
+    gen = as_generator(rng)
+    gamma = float(gamma)
+    n, m, q = _check_problem(system, cost, basis, gamma)
     L = basis.n_features
-
-    region = np.broadcast_to(np.asarray(opt.region, dtype=float), (n,))
-    if np.any(region <= 0):
-        raise InvalidParameterError(f"region must be > 0, got {np.asarray(opt.region).tolist()}")
-    if opt.mesh is not None:
-        X = as_float_array("mesh", opt.mesh, ndim=2)
-        if X.shape[1] != n:
-            raise ShapeError(f"mesh must have shape (p, {n}), got {X.shape}")
-    else:
-        p = max(200, 20 * L) if opt.n_mesh is None else int(opt.n_mesh)
-        X = rng.uniform(-region, region, size=(p, n))
-    X_eval = rng.uniform(-region, region, size=(int(opt.n_eval), n))
-
+    X, X_eval = _mesh_and_eval_states(opt, n, L, gen)
     u_pol = _as_policy(u0, n, m)
-    d_pol = _zero_disturbance(q)
-    eig0 = closed_loop_eigenvalues(system, u_pol, d_pol)
-    if np.max(eig0.real) >= 0:
-        raise NotStabilizingError(
-            "u0 must be stabilizing (Algorithm 1 needs an admissible initial control): the "
-            f"closed loop with d = 0 has eigenvalues with Re up to {np.max(eig0.real):.4g} at x = 0"
-        )
 
     # mesh quantities that do not change over the iterations
     dsig = basis.jacobian(X)  # (p, L, n)
     fX, gX, kX = system.f(X), system.g(X), system.k(X)
     Theta_f = np.einsum("pln,pn->pl", dsig, fX)
     hX = cost.state_cost(X)
+    conditions: list[float] = []
 
     def evaluate(uX: FloatArray, dX: FloatArray) -> FloatArray:
         """Least-squares solution of the consistency equation (PE) on the mesh."""
@@ -321,16 +391,15 @@ def hinf_policy_iteration(
         gu_kd = np.einsum("pnm,pm->pn", gX, uX) + np.einsum("pnq,pq->pn", kX, dX)
         Theta = Theta_f + np.einsum("pln,pn->pl", dsig, gu_kd)
         y = -(hX + WX - gamma**2 * np.sum(dX**2, axis=-1))
-        w, _, rank, sv = np.linalg.lstsq(Theta, y, rcond=None)
-        if rank < L or sv[-1] < opt.rank_rtol * sv[0]:
-            raise InsufficientExcitationError(
-                f"the mesh regression matrix ({X.shape[0]} x {L}) is rank deficient "
-                f"(rank {rank}, singular value ratio {sv[-1] / sv[0]:.3g}): use more mesh "
-                "points, a larger region, or a basis without a constant term"
-            )
-        if not np.all(np.isfinite(w)):
+        fit = full_rank_lstsq(
+            Theta, y, what=f"the mesh regression matrix Theta ({X.shape[0]} x {L})",
+            rtol=opt.rank_rtol,
+            hint="use more mesh points, a larger region, or a basis without a constant term",
+        )
+        conditions.append(fit.condition)
+        if not np.all(np.isfinite(fit.w)):
             raise DivergenceError("policy evaluation returned non-finite weights")
-        return w
+        return fit.w
 
     def dV_mesh(w: FloatArray) -> FloatArray:
         return np.einsum("pln,l->pn", dsig, w)
@@ -365,59 +434,100 @@ def hinf_policy_iteration(
                 stacklevel=3,
             )
 
-    sig_eval = basis(X_eval)
     outer_w: list[FloatArray] = []
     inner_w_all: list[FloatArray] = []
-    inner_v_all: list[FloatArray] = []
-    converged = False
-    message = f"outer loop did not converge in {opt.max_outer} iterations"
-    inner_ok = True
-    uX = u_pol(X)
-    for j in progress(range(int(opt.max_outer)), total=int(opt.max_outer), desc="H-inf PI"):
-        d_pol = _zero_disturbance(q)
-        dX = np.zeros((X.shape[0], q))
-        ws: list[FloatArray] = []
-        inner_converged = False
-        for i in range(int(opt.max_inner)):
-            check_stable(u_pol, d_pol, j, i)
-            w = evaluate(uX, dX)
-            ws.append(w)
-            # (D) d_{i+1} = 1/(2 gamma^2) k^T dV_i^j/dx
-            d_pol = _disturbance(system, basis, w, gamma)
-            dX = np.einsum("pnq,pn->pq", kX, dV_mesh(w)) / (2 * gamma**2)
-            if i > 0 and close(w, ws[-2], opt.tol_inner):
-                inner_converged = True
-                break
-        inner_ok = inner_ok and inner_converged
-        warn_losses(j)
-        W_in = np.array(ws)
-        inner_w_all.append(W_in)
-        inner_v_all.append(W_in @ sig_eval.T)
-        outer_w.append(W_in[-1])
-        # (U) u_{j+1} = greedy control of V_inf^j
-        u_pol = _control(system, cost, basis, W_in[-1])
-        uX = cost.greedy_control(gX, dV_mesh(W_in[-1]))
-        if j > 0 and close(outer_w[-1], outer_w[-2], opt.tol_outer):
-            converged = inner_ok
-            message = (
-                f"converged after {j + 1} outer iterations"
-                if inner_ok
-                else "outer loop converged but some inner loop hit max_inner"
-            )
-            break
+    status = Status.MAX_ITER
+    message = (f"H-infinity policy iteration: outer loop did not converge in {opt.max_outer} "
+               "iterations")
+    eig0 = closed_loop_eigenvalues(system, u_pol, ZeroDisturbance(q))
+    if np.max(eig0.real) >= 0:
+        status = Status.NOT_STABILIZING
+        message = (
+            "u0 must be stabilizing (Algorithm 1 needs an admissible initial control): the "
+            f"closed loop with d = 0 has eigenvalues with Re up to {np.max(eig0.real):.4g} at x = 0"
+        )
+    else:
+        inner_ok = True
+        uX = u_pol(X)
+        try:
+            for j in progress(range(int(opt.max_outer)), total=int(opt.max_outer),
+                              desc="H-inf PI"):
+                d_pol: Policy = ZeroDisturbance(q)
+                dX = np.zeros((X.shape[0], q))
+                ws: list[FloatArray] = []
+                inner_converged = False
+                try:
+                    for i in range(int(opt.max_inner)):
+                        check_stable(u_pol, d_pol, j, i)
+                        w = evaluate(uX, dX)
+                        ws.append(w)
+                        # (D) d_{i+1} = 1/(2 gamma^2) k^T dV_i^j/dx
+                        d_pol = SaddleDisturbance(system, basis, w, gamma)
+                        dX = saddle_point_disturbance(kX, dV_mesh(w), gamma)
+                        if i > 0 and close(w, ws[-2], opt.tol_inner):
+                            inner_converged = True
+                            break
+                finally:
+                    if ws:
+                        inner_w_all.append(np.array(ws))
+                        outer_w.append(ws[-1])
+                inner_ok = inner_ok and inner_converged
+                warn_losses(j)
+                # (U) u_{j+1} = greedy control of V_inf^j
+                u_pol = GreedyControl(system, cost, basis, outer_w[-1])
+                uX = cost.greedy_control(gX, dV_mesh(outer_w[-1]))
+                if j > 0 and close(outer_w[-1], outer_w[-2], opt.tol_outer):
+                    if inner_ok:
+                        status, message = (Status.SUCCESS,
+                                           f"converged after {j + 1} outer iterations")
+                    else:
+                        message = ("H-infinity policy iteration: outer loop converged but some "
+                                   "inner loop hit max_inner")
+                    break
+        except (InvalidParameterError, ShapeError):
+            raise
+        except Exception as exc:
+            failed = status_of(exc)
+            if failed is None:
+                raise
+            status, message = failed, str(exc)
 
-    if not converged:
-        warnings.warn(f"H-infinity policy iteration: {message}", ConvergenceWarning, stacklevel=2)
+    return finish(_result(system, cost, basis, gamma, opt, X_eval, outer_w, inner_w_all,
+                          losses, conditions, status, message), throw)
 
-    w_fin = outer_w[-1]
-    outer_vals = np.array([v[-1] for v in inner_v_all])
-    scale = max(1.0, float(np.max(np.abs(outer_vals))))
+
+def _result(
+    system: Any, cost: Any, basis: Basis, gamma: float, opt: HinfPIOptions, X_eval: FloatArray,
+    outer_w: list[FloatArray], inner_w_all: list[FloatArray], losses: list[StabilityLoss],
+    conditions: list[float], status: Status, message: str,
+) -> HinfPIResult:
+    """The solution from the recorded iterates (none: NaN weights)."""
+    L = basis.n_features
+    sig_eval = basis(X_eval)
+    inner_v_all = [W @ sig_eval.T for W in inner_w_all]
+    if outer_w:
+        w_fin = outer_w[-1]
+        outer_vals = np.array([v[-1] for v in inner_v_all])
+        res = hji_residual(system, cost, basis, w_fin, gamma, X_eval)
+    else:
+        w_fin = np.full(L, np.nan)
+        outer_vals = np.zeros((0, X_eval.shape[0]))
+        res = float("nan")
+    scale = max(1.0, float(np.max(np.abs(outer_vals)))) if outer_vals.size else 1.0
     tol_m = opt.monotone_tol * scale
     inner_by = tuple(bool(np.all(np.diff(v, axis=0) >= -tol_m)) for v in inner_v_all)
     outer_mono = bool(np.all(np.diff(outer_vals, axis=0) <= tol_m))
     return HinfPIResult(
+        status=status,
+        message=message,
+        n_iter=len(outer_w),
+        stats={
+            "hji_residual": res,
+            "n_policy_evaluations": int(sum(W.shape[0] for W in inner_w_all)),
+            "max_condition": float(max(conditions)) if conditions else float("nan"),
+        },
         weights=w_fin,
-        outer_weights=np.array(outer_w),
+        outer_weights=np.array(outer_w).reshape(len(outer_w), L),
         inner_weights=tuple(inner_w_all),
         inner_values=tuple(inner_v_all),
         outer_values=outer_vals,
@@ -425,10 +535,7 @@ def hinf_policy_iteration(
         outer_monotone=outer_mono,
         inner_monotone_by_outer=inner_by,
         stability_losses=tuple(losses),
-        hji_residual=hji_residual(system, cost, basis, w_fin, gamma, X_eval),
         eval_states=X_eval,
-        converged=converged,
-        message=message,
         gamma=gamma,
         basis=basis,
         system=system,
@@ -444,18 +551,12 @@ def hji_residual(
     gamma: float,
     x: ArrayLike,
 ) -> float:
-    """max over x of |dV/dx^T (f + g u* + k d*) + h^T h + W(u*) - gamma^2 |d*|^2|.
+    """max over x of |H(x, dV/dx, u*, d*)| = |dV/dx^T (f + g u* + k d*) + h^T h + W(u*)
+    - gamma^2 |d*|^2| (:func:`adpkit.hamiltonian.optimal_hamiltonian`).
 
     u*, d* are the saddle policies of V = w^T sigma (U) and (D).
     """
     w = np.asarray(w, dtype=float)
     x = as_float_array("x", x, ndim=2)
-    u = _control(system, cost, basis, w)(x)
-    d = _disturbance(system, basis, w, gamma)(x)
-    H = (
-        np.einsum("pn,pn->p", _dVdx(basis, w, x), system.rhs(x, u, d))
-        + cost.state_cost(x)
-        + cost.input_cost(u)
-        - gamma**2 * np.sum(d**2, axis=-1)
-    )
+    H, _, _ = optimal_hamiltonian(system, cost, x, _dVdx(basis, w, x), gamma)
     return float(np.max(np.abs(H)))

@@ -266,7 +266,7 @@ def test_fast_feedback_equals_control(method, bounded, rng):
     assert ff.interpolation_error < tol
     X = rng.uniform(-1.0, 1.0, size=(60, 3))
     T = rng.uniform(-0.2, 3.2, size=60)  # outside [t0, tf]: clipped, as control() does
-    T[:3] = [0.0, 3.0, float(res.weight_history.breaks[5])]  # the ends and a step boundary of the solver
+    T[:3] = [0.0, 3.0, float(res.weight_history.breaks[5])]  # the ends and a step boundary
     ref = np.stack([res.policy(x, t) for x, t in zip(X, T, strict=True)])
     scale = np.abs(ref).max()
     single = np.stack([ff(x, t) for x, t in zip(X, T, strict=True)])

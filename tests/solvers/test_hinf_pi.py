@@ -37,7 +37,7 @@ def rtac_lin():
 def lqr_run(rtac_lin):
     system, A, B, E = rtac_lin
     K0 = care(A, B, Q, R).K
-    return hinf_policy_iteration(system, QuadraticCost(Q, R), QuadraticBasis(4), GAMMA, K0)
+    return hinf_policy_iteration(system, QuadraticCost(Q, R), QuadraticBasis(4), GAMMA, K0, rng=0)
 
 
 def test_C3_converges_to_game_are(lqr_run, rtac_lin):
@@ -48,9 +48,9 @@ def test_C3_converges_to_game_are(lqr_run, rtac_lin):
     np.testing.assert_allclose(res.P, exact.P, atol=1e-9)
     # the learned saddle policies are the game-ARE gains
     x = res.eval_states
-    np.testing.assert_allclose(res.control(x), -x @ exact.K.T, atol=1e-9)
+    np.testing.assert_allclose(res.policy(x), -x @ exact.K.T, atol=1e-9)
     np.testing.assert_allclose(res.disturbance(x), x @ exact.L.T, atol=1e-9)
-    assert res.hji_residual < 1e-10
+    assert res.stats["hji_residual"] < 1e-10
     assert res.stability_losses == ()
 
 
@@ -87,7 +87,7 @@ def test_pole_placement_u0_reports_loss_of_stability(rtac_lin):
     with pytest.warns(ConvergenceWarning, match="unstable at x = 0"):
         res = hinf_policy_iteration(
             system, QuadraticCost(Q, R), QuadraticBasis(4), GAMMA, Kp,
-            options=HinfPIOptions(max_inner=30),
+            options=HinfPIOptions(max_inner=30), rng=0,
         )
     assert len(res.stability_losses) > 0
     assert all(s.outer == 0 for s in res.stability_losses)
@@ -97,7 +97,7 @@ def test_pole_placement_u0_reports_loss_of_stability(rtac_lin):
     with pytest.raises(NotStabilizingError, match="d_"):
         hinf_policy_iteration(
             system, QuadraticCost(Q, R), QuadraticBasis(4), GAMMA, Kp,
-            options=HinfPIOptions(max_inner=30, on_instability="raise"),
+            options=HinfPIOptions(max_inner=30, on_instability="raise"), rng=0,
         )
 
 
@@ -105,7 +105,7 @@ def test_non_stabilizing_u0_refused(rtac_lin):
     system, *_ = rtac_lin
     with pytest.raises(NotStabilizingError, match="u0 must be stabilizing"):
         hinf_policy_iteration(system, QuadraticCost(Q, R), QuadraticBasis(4), GAMMA,
-                              np.zeros((1, 4)))
+                              np.zeros((1, 4)), rng=0)
 
 
 def test_gamma_below_attenuation_does_not_converge(rtac_lin):
@@ -116,7 +116,7 @@ def test_gamma_below_attenuation_does_not_converge(rtac_lin):
         warnings.simplefilter("ignore", ConvergenceWarning)
         res = hinf_policy_iteration(
             system, QuadraticCost(Q, R), QuadraticBasis(4), 3.0, K0,
-            options=HinfPIOptions(max_inner=20, max_outer=3),
+            options=HinfPIOptions(max_inner=20, max_outer=3), rng=0,
         )
     assert not res.converged
     assert len(res.stability_losses) > 0
@@ -132,7 +132,7 @@ def test_constrained_tanh_cost_with_wide_bound_matches_game_are(rtac_lin):
     cost = TanhSaturatedCost(Q, R, [a])
     res = hinf_policy_iteration(
         system, cost, PolynomialBasis(4, (2, 4)), GAMMA,
-        lambda x: -a * np.tanh(x @ K0.T / a), options=HinfPIOptions(region=0.5),
+        lambda x: -a * np.tanh(x @ K0.T / a), options=HinfPIOptions(region=0.5), rng=0,
     )
     assert res.converged
     P = QuadraticBasis(4).P_from_weights(res.weights[:10])
@@ -151,14 +151,15 @@ def test_constrained_bound_respected_and_hji_small():
     basis = PolynomialBasis(2, (2, 4, 6))
     res = hinf_policy_iteration(
         system, cost, basis, 5.0, lambda x: -0.5 * np.tanh(x[..., 1:2]),
-        options=HinfPIOptions(region=1.5, n_mesh=600),
+        options=HinfPIOptions(region=1.5, n_mesh=600), rng=0,
     )
     assert res.converged
     xs = np.random.default_rng(3).uniform(-1.5, 1.5, (500, 2))
-    assert np.max(np.abs(res.control(xs))) < 0.5
-    assert res.hji_residual < 2e-2 * np.max(res.value(res.eval_states))
+    assert np.max(np.abs(res.policy(xs))) < 0.5
+    assert res.stats["hji_residual"] < 2e-2 * np.max(res.value(res.eval_states))
     np.testing.assert_allclose(
-        res.hji_residual, hji_residual(system, cost, basis, res.weights, 5.0, res.eval_states)
+        res.stats["hji_residual"],
+        hji_residual(system, cost, basis, res.weights, 5.0, res.eval_states),
     )
 
 
@@ -169,7 +170,7 @@ def test_rtac_nonlinear_quadratic_part_near_origin():
     K0 = care(A, B, Q, R).K
     res = hinf_policy_iteration(
         rtac, QuadraticCost(Q, R), PolynomialBasis(4, (2, 4)), GAMMA, K0,
-        options=HinfPIOptions(region=0.1, n_mesh=600),
+        options=HinfPIOptions(region=0.1, n_mesh=600), rng=0,
     )
     assert res.converged
     P = QuadraticBasis(4).P_from_weights(res.weights[:10])
@@ -197,17 +198,18 @@ def test_bad_input(rtac_lin):
     K0 = care(A, B, Q, R).K
     cost = QuadraticCost(Q, R)
     with pytest.raises(InvalidParameterError, match="disturbance"):
-        hinf_policy_iteration(ContinuousLinearSystem(A, B), cost, QuadraticBasis(4), GAMMA, K0)
+        hinf_policy_iteration(ContinuousLinearSystem(A, B), cost, QuadraticBasis(4), GAMMA, K0,
+                              rng=0)
     with pytest.raises(ShapeError, match="u0"):
-        hinf_policy_iteration(system, cost, QuadraticBasis(4), GAMMA, np.zeros((2, 4)))
+        hinf_policy_iteration(system, cost, QuadraticBasis(4), GAMMA, np.zeros((2, 4)), rng=0)
     with pytest.raises(ShapeError, match="basis"):
-        hinf_policy_iteration(system, cost, QuadraticBasis(3), GAMMA, K0)
+        hinf_policy_iteration(system, cost, QuadraticBasis(3), GAMMA, K0, rng=0)
     with pytest.raises(InvalidParameterError, match="gamma"):
-        hinf_policy_iteration(system, cost, QuadraticBasis(4), 0.0, K0)
+        hinf_policy_iteration(system, cost, QuadraticBasis(4), 0.0, K0, rng=0)
     with pytest.raises(InsufficientExcitationError):
         hinf_policy_iteration(system, cost, QuadraticBasis(4), GAMMA, K0,
-                              options=HinfPIOptions(n_mesh=5))
+                              options=HinfPIOptions(n_mesh=5), rng=0)
     # the unsaturated LQR gain exceeds |u| <= 0.1 on the mesh: W(u) = inf
     with pytest.raises(InvalidParameterError, match="input bounds"):
         hinf_policy_iteration(system, TanhSaturatedCost(Q, R, [0.1]), QuadraticBasis(4),
-                              GAMMA, K0)
+                              GAMMA, K0, rng=0)
