@@ -1,18 +1,24 @@
 """Finite-horizon NN least-squares HJB/HJI solver: Riccati DE oracle (C2), tensor vs per-point
 right-hand side, constrained inputs (C4), HJI saddle point (C5), residuals and bad input."""
 
+import pickle
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
+import adpkit
+from adpkit import Status
 from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs import QuadraticCost, TanhSaturatedCost
 from adpkit.errors import (
     BackwardEscapeError,
+    DivergenceError,
     InsufficientExcitationError,
     InvalidParameterError,
+    NotAvailableError,
     ShapeError,
+    UnknownOptionError,
 )
 from adpkit.mesh import grid_mesh, random_mesh
 from adpkit.oracles.finite_horizon import riccati_de
@@ -307,3 +313,198 @@ def test_fast_feedback_generic_basis_and_closed_loop(rng):
     J_fast, _ = chained.closed_loop_cost(X0, fast=True)
     J_slow, _ = chained.closed_loop_cost(X0)
     np.testing.assert_allclose(J_fast, J_slow, rtol=1e-9)
+
+
+# ----------------------------------------------------------------------------- issue 8 contract
+@dataclass(frozen=True)
+class _VanDerPol(ContinuousTimeSystem):
+    """xdot1 = x2, xdot2 = -x1 + mu (1 - x1^2) x2 + u, written here (not adpkit's)."""
+
+    mu: float = 0.5
+    n_states: int = 2
+    n_inputs: int = 1
+
+    def f(self, x):
+        x = np.asarray(x, dtype=float)
+        x1, x2 = x[..., 0], x[..., 1]
+        return np.stack([x2, -x1 + self.mu * (1 - x1**2) * x2], axis=-1)
+
+    def g(self, x):
+        x = np.asarray(x, dtype=float)
+        return np.broadcast_to(np.array([[0.0], [1.0]]), x.shape[:-1] + (2, 1))
+
+
+VDP_X0 = np.array([[0.8, -0.5], [-0.6, 0.6]])  # inside the mesh box [-1, 1]^2
+
+
+def _vdp_linearization(mu):
+    return np.array([[0.0, 1.0], [-1.0, mu]]), np.array([[0.0], [1.0]])
+
+
+def test_van_der_pol_mu0_is_the_riccati_de():
+    """mu = 0 is a linear plant: the quadratic part of the weights is the Riccati DE exactly,
+    the quartic weights vanish, and simulate_ct with result.policy costs x0^T P(0) x0."""
+    system = _VanDerPol(mu=0.0)
+    cost = QuadraticCost(np.eye(2), np.eye(1))
+    basis = PolynomialBasis(2, (2, 4))
+    res = solve_finite_horizon(system, cost, basis, grid_mesh(-1, 1, 9, 2), 5.0, options=TIGHT)
+    assert res.status is Status.SUCCESS and res.converged
+    A, B = _vdp_linearization(0.0)
+    oracle = riccati_de(A, B, np.eye(2), np.eye(1), 5.0)
+    quad = [i for i, e in enumerate(basis.exponents) if sum(e) == 2]
+    quart = [i for i, e in enumerate(basis.exponents) if sum(e) == 4]
+    for t in (0.0, 2.5, 4.9):
+        w = res.weights_at(t)
+        np.testing.assert_allclose(w[quad], QuadraticBasis(2).weights_from_P(oracle(t)),
+                                   atol=1e-8)
+        np.testing.assert_allclose(w[quart], 0.0, atol=1e-8)
+    traj = simulate_ct(system, res.policy, VDP_X0, 5.0, cost, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(traj.accumulated_cost, oracle.cost(VDP_X0), rtol=1e-6)
+
+
+@pytest.mark.parametrize("bounded", [False, True])
+def test_van_der_pol_beats_the_linearized_feedback(bounded):
+    """mu = 0.5: the NN feedback through simulate_ct costs less than the finite-horizon LQ
+    feedback of the linearization (saturated the same way when bounded); unbounded, its cost
+    agrees with the predicted value V(x0, t0)."""
+    system = _VanDerPol(mu=0.5)
+    cost = (TanhSaturatedCost(np.eye(2), np.eye(1), [1.0]) if bounded
+            else QuadraticCost(np.eye(2), np.eye(1)))
+    res = solve_finite_horizon(system, cost, PolynomialBasis(2, (2, 4)), grid_mesh(-1, 1, 9, 2),
+                               5.0)
+    assert res.status is Status.SUCCESS
+    assert res.rhs == ("points" if bounded else "tensor")
+    assert res.stats["hjb_residual_relative"] < 0.1
+    traj = simulate_ct(system, res.policy, VDP_X0, 5.0, cost)
+    A, B = _vdp_linearization(0.5)
+    lq = riccati_de(A, B, np.eye(2), np.eye(1), 5.0)
+
+    def lq_policy(x, t):
+        u = -x @ lq.gain(t).T
+        return np.tanh(u) if bounded else u
+
+    lq_traj = simulate_ct(system, lq_policy, VDP_X0, 5.0, cost)
+    assert np.all(traj.accumulated_cost < lq_traj.accumulated_cost)
+    if bounded:
+        assert np.all(np.abs(traj.inputs) <= 1.0)
+    else:  # the degree-4 basis fits this V well (measured 7e-4); the tanh W(u) less so
+        np.testing.assert_allclose(traj.accumulated_cost, res.value(VDP_X0, 0.0), rtol=1e-2)
+
+
+def test_options_and_keywords():
+    system = ContinuousLinearSystem(A_S104, B_S104)
+    cost = QuadraticCost(np.eye(2), np.eye(2))
+    mesh = grid_mesh(-1, 1, 5, 2)
+    a = solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, options=TIGHT)
+    b = solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, method="DOP853",
+                             rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(a.weights, b.weights)
+    c = solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, options=TIGHT,
+                             n_samples=11)
+    assert c.t.shape == (11,)
+    with pytest.raises(UnknownOptionError, match="rcond"):
+        solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, rcond=1e-3)
+    with pytest.raises(InvalidParameterError, match="options"):
+        solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, options={"rtol": 1e-9})
+    for bad in ({"n_samples": 1}, {"escape_bound": 0.0}, {"rank_rtol": 0.0},
+                {"method": "Euler"}, {"n_validation": -1}):
+        with pytest.raises(InvalidParameterError, match=next(iter(bad))):
+            FiniteHorizonOptions(**bad)
+
+
+def test_rank_rtol_is_the_mesh_rank_rule():
+    """x1 x2 nearly vanishes on this mesh (|x2| <= 1e-7): rank 3 at the default cut-off 1e-10
+    of the equilibrated A, refused when the cut-off is raised above its singular value."""
+    system = ContinuousLinearSystem(A_S104, B_S104)
+    cost = QuadraticCost(np.eye(2), np.eye(2))
+    rng = np.random.default_rng(0)
+    mesh = np.column_stack([rng.uniform(-1, 1, 40), 1e-7 * rng.uniform(-1, 1, 40)])
+    res = solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 0.1, n_validation=0)
+    assert res.status is Status.SUCCESS and res.stats["mesh_condition"] > 1.0
+    with pytest.raises(InsufficientExcitationError, match="mesh"):
+        solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 0.1, n_validation=0,
+                             rank_rtol=0.5)
+
+
+def test_escape_throw_false_returns_the_partial_solution():
+    cost = QuadraticCost(np.eye(3), np.eye(2))
+    mesh = grid_mesh(-1, 1, 9, 3)
+    res = solve_finite_horizon(_Chained(), cost, CHAINED_BASIS, mesh, 30.0, n_validation=0,
+                               throw=False)
+    assert res.status is Status.ESCAPED and not res.converged
+    t_esc = res.stats["escape_time"]
+    assert 0.0 < t_esc < 30.0 and f"at t = {t_esc:.6g}" in res.message
+    assert res.t0 == pytest.approx(t_esc) and res.t_final == 30.0
+    assert np.all(np.diff(res.t) > 0) and res.weights.shape == (res.t.size, 21)
+    np.testing.assert_allclose(res.weights_at(30.0), res.terminal_weights, atol=1e-12)
+    assert np.isfinite(res.weights).all()
+    with pytest.raises(BackwardEscapeError, match=f"at t = {t_esc:.6g}"):
+        solve_finite_horizon(_Chained(), cost, CHAINED_BASIS, mesh, 30.0, n_validation=0)
+
+
+@dataclass(frozen=True)
+class _NaNPlant(ContinuousTimeSystem):
+    """f is NaN away from x1 = 0: bad data on the mesh, not growth."""
+
+    n_states: int = 2
+    n_inputs: int = 1
+
+    def f(self, x):
+        x = np.asarray(x, dtype=float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.stack([x[..., 1], np.log(-np.abs(x[..., 0]))], axis=-1)
+
+    def g(self, x):
+        x = np.asarray(x, dtype=float)
+        return np.broadcast_to(np.array([[0.0], [1.0]]), x.shape[:-1] + (2, 1))
+
+
+def test_nan_in_the_problem_is_diverged():
+    cost = QuadraticCost(np.eye(2), np.eye(1))
+    res = solve_finite_horizon(_NaNPlant(), cost, QuadraticBasis(2), grid_mesh(-1, 1, 5, 2), 1.0,
+                               throw=False)
+    assert res.status is Status.DIVERGED and "NaN" in res.message
+    with pytest.raises(DivergenceError, match="NaN"):
+        solve_finite_horizon(_NaNPlant(), cost, QuadraticBasis(2), grid_mesh(-1, 1, 5, 2), 1.0)
+
+
+def test_policy_needs_the_time_and_solution_round_trips(tmp_path):
+    system = ContinuousLinearSystem(A_S104, B_S104)
+    cost = QuadraticCost(np.eye(2), np.eye(2))
+    res = solve_finite_horizon(system, cost, QuadraticBasis(2), grid_mesh(-1, 1, 5, 2), 1.0,
+                               terminal_cost=np.eye(2))
+    x = np.array([[0.3, -0.1], [0.2, 0.4]])
+    with pytest.raises(InvalidParameterError, match="needs the time"):
+        res.policy(x)
+    with pytest.raises(InvalidParameterError, match="needs the time"):
+        res.value(x)
+    for again in (pickle.loads(pickle.dumps(res)), _save_load(res, tmp_path)):
+        np.testing.assert_array_equal(again.policy(x, 0.4), res.policy(x, 0.4))
+        np.testing.assert_array_equal(again.value(x, 0.4), res.value(x, 0.4))
+        J, _ = again.closed_loop_cost(x)
+        np.testing.assert_array_equal(J, res.closed_loop_cost(x)[0])
+
+
+def _save_load(res, tmp_path):
+    path = tmp_path / "fh.npz"
+    res.save(path)
+    return adpkit.load(path)
+
+
+def test_to_casadi_matches_the_policy_and_refuses_untraceable_g():
+    pytest.importorskip("casadi")
+    system = _VanDerPol(mu=0.5)
+    for cost in (QuadraticCost(np.eye(2), np.eye(1)),
+                 TanhSaturatedCost(np.eye(2), np.eye(1), [1.0])):
+        res = solve_finite_horizon(system, cost, PolynomialBasis(2, (2, 4)),
+                                   grid_mesh(-1, 1, 7, 2), 2.0, n_validation=0)
+        F = res.to_casadi()
+        breaks = res.weight_history.breaks
+        for x, t in zip(VDP_X0, (0.0, float(breaks[3]), 1.234, 2.0, 5.0), strict=False):
+            np.testing.assert_allclose(np.asarray(F(x, t), float).ravel(), res.policy(x, t),
+                                       rtol=1e-10, atol=1e-12)
+    # _Chained.g writes into a float array: it cannot be traced
+    chained = solve_finite_horizon(_Chained(), QuadraticCost(np.eye(3), np.eye(2)),
+                                   CHAINED_BASIS, grid_mesh(-0.6, 0.6, 5, 3), 0.5, n_validation=0)
+    with pytest.raises(NotAvailableError, match="_Chained.g"):
+        chained.to_casadi()
