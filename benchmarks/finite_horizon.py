@@ -4,7 +4,7 @@
     precomputed-tensor and the per-point right-hand side (set-up and ODE solve separately);
 (2) closed-loop cost of the NN feedback vs the CasADi/IPOPT NLP optimum from 20 initial states
     (paper basis eq. 21, eq. 21 + x1 x2 x3, and the linearized LQ feedback for scale; NLP and
-    simulation accuracy), and the time of one feedback evaluation (generic ``control`` and
+    simulation accuracy), and the time of one feedback evaluation (generic ``policy`` and
     ``fast_feedback``, one state and amortized over a batch of 1000) vs one IPOPT solve;
 (3) solve time against the state dimension n = 2..6 (degree 2 + 4 monomials, random mesh of 4L
     points) next to a simple explicit finite-difference grid HJB solve (central differences).
@@ -47,12 +47,13 @@ def section1(quick: bool) -> None:
                 r = solve_finite_horizon(ChainedSystem(), cost, chained_basis(),
                                          grid_mesh(-1, 1, per, 3), 3.0,
                                          options=FiniteHorizonOptions(rhs=rhs, n_validation=0))
-                if best is None or r.solve_seconds < best.solve_seconds:
+                if best is None or r.stats["solve_seconds"] < best.stats["solve_seconds"]:
                     best = r
             assert best is not None
-            per_eval = 1e6 * best.solve_seconds / best.n_rhs_evaluations
-            print(f"{per}^3 {rhs:>7} {1e3 * best.setup_seconds:9.1f} "
-                  f"{1e3 * best.solve_seconds:9.1f} {best.n_rhs_evaluations:9d} {per_eval:8.1f}")
+            per_eval = 1e6 * best.stats["solve_seconds"] / best.stats["n_rhs_evaluations"]
+            st = best.stats
+            print(f"{per}^3 {rhs:>7} {1e3 * st['setup_seconds']:9.1f} "
+                  f"{1e3 * st['solve_seconds']:9.1f} {st['n_rhs_evaluations']:9d} {per_eval:8.1f}")
 
 
 def _best_us(fn: Callable[[], object], number: int, repeat: int = 5) -> float:
@@ -104,16 +105,16 @@ def section2(quick: bool) -> None:
     Tb = np.random.default_rng(3).uniform(0.0, 3.0, size=1000)
     n1 = 500 if quick else 4000
     nb = 20 if quick else 200
-    t_ctrl = _best_us(lambda: r.control(x, 1.3), n1 // 4)
+    t_ctrl = _best_us(lambda: r.policy(x, 1.3), n1 // 4)
     t_fast = _best_us(lambda: ff(x, 1.3), n1)
-    t_ctrl_b = _best_us(lambda: r.control(Xb, 1.3), nb // 4) / 1000
+    t_ctrl_b = _best_us(lambda: r.policy(Xb, 1.3), nb // 4) / 1000
     t_fast_b = _best_us(lambda: ff(Xb, 1.3), nb) / 1000
     t_fast_bt = _best_us(lambda: ff(Xb, Tb), nb) / 1000
-    ref_u = np.stack([r.control(xx, tt) for xx, tt in zip(Xb[:200], Tb[:200], strict=True)])
+    ref_u = np.stack([r.policy(xx, tt) for xx, tt in zip(Xb[:200], Tb[:200], strict=True)])
     err = float(np.max(np.abs(ff(Xb[:200], Tb[:200]) - ref_u)))
-    timings = [("control(x, t), generic, 1 state", t_ctrl),
+    timings = [("policy(x, t), generic, 1 state", t_ctrl),
                ("fast_feedback, 1 state", t_fast),
-               ("control, batch of 1000, per state", t_ctrl_b),
+               ("policy, batch of 1000, per state", t_ctrl_b),
                ("fast_feedback, batch 1000 (one t), per state", t_fast_b),
                ("fast_feedback, batch 1000 (own t), per state", t_fast_bt)]
     nlp_ms = {N: 1e3 * float(np.median(v[1])) for N, v in refs.items()}
@@ -124,7 +125,7 @@ def section2(quick: bool) -> None:
         print(f"{name:>46} {us:8.2f}{ratios}")
     for N, ms in nlp_ms.items():
         print(f"NLP solve (IPOPT only, median of 20, {N} intervals): {ms:.2f} ms")
-    print(f"fast_feedback vs control(): max |du| = {err:.1e} on 200 (x, t) pairs "
+    print(f"fast_feedback vs policy(): max |du| = {err:.1e} on 200 (x, t) pairs "
           f"(dense-output fit error {ff.interpolation_error:.1e})")
     print("goal >= 1000x: " + ", ".join(
         f"{name}: {'met' if all(1e3 * ms / us >= 1000 for ms in nlp_ms.values()) else 'not met'}"
@@ -177,8 +178,8 @@ def section3(quick: bool) -> None:
             fd = f"{pts:11d} {steps:8d} {fd_s:8.2f}"
         else:
             fd = f"{pts:11d} {'-':>8} {'(skip)':>8}"
-        print(f"{n:2d} {L:4d} {4 * L:5d} {1e3 * r.setup_seconds:11.1f} "
-              f"{1e3 * r.solve_seconds:11.1f} {fd}")
+        print(f"{n:2d} {L:4d} {4 * L:5d} {1e3 * r.stats['setup_seconds']:11.1f} "
+              f"{1e3 * r.stats['solve_seconds']:11.1f} {fd}")
 
 
 def main() -> None:

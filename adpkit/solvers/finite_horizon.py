@@ -809,8 +809,11 @@ def _validate(
 class FastFeedback:
     r"""Cheap evaluation of w(t), dV/dx and the feedback u(x, t) of a :class:`FiniteHorizonResult`.
 
-    u(x, t) = ``cost.greedy_control(g(x), dV/dx)`` (eq. 14 or eq. 23: whatever the cost
-    defines), with dV/dx evaluated without the generic path:
+    u(x, t) = ``cost.greedy_control(g(x), dV/dx)`` (eq. 23 for the tanh cost, or whatever
+    the cost defines), except for a :class:`~adpkit.costs.QuadraticCost`, whose greedy control
+    (eq. 14) is linear in g^T dV/dx: u = (g^T dV/dx)^T M with M = -1/2 R^{-1} precomputed once
+    by the cost's Cholesky solve (``cost.solve_R``). dV/dx is evaluated without the generic
+    path:
 
     - w(t): :attr:`FiniteHorizonResult.weight_history`, one segment look-up and a power vector
       in the local time s.
@@ -865,6 +868,11 @@ class FastFeedback:
             self._flat = (np.arange(n) * (self._maxp + 1) + D).astype(np.intp)  # (M, n)
             self.polynomial = True
         self._basis = basis
+        #: -1/2 R^{-1} (m, m) for a QuadraticCost (u = (g^T p)^T M, eq. 14); None otherwise
+        self._Mu: FloatArray | None = None
+        if type(result.cost) is QuadraticCost:
+            m = int(result.cost.n_inputs)
+            self._Mu = -0.5 * np.asarray(result.cost.solve_R(np.eye(m)), dtype=float)
 
     def weights(self, t: ArrayLike) -> FloatArray:
         """w(t), (L,) for a scalar t or (..., L) for times (...); t clipped to [t0, tf]."""
@@ -887,9 +895,7 @@ class FastFeedback:
         if not self.polynomial:
             return np.einsum("...ln,...l->...n", self._basis.jacobian(x), self.weights(tt))
         if x.ndim == 1 and tt.ndim == 0:
-            j, s = self._history.segment1(float(tt))
-            m1 = (x[:, None] ** self._prange).take(self._flat).prod(axis=1)  # m(x), (M,)
-            return np.asarray((s**self._kpow) @ (self._gcoef[j] @ m1), dtype=float)
+            return self._gradient1(x, float(tt))
         m = self.monomials(x)
         if tt.ndim == 0:
             j, s = self._history.segment1(float(tt))
@@ -899,11 +905,25 @@ class FastFeedback:
         sp = s_seg[..., None] ** self._kpow
         return np.einsum("...k,...kim,...m->...i", sp, self._gcoef[seg], m)
 
+    def _gradient1(self, x: FloatArray, t: float) -> FloatArray:
+        """dV/dx for one state (n,) and one time (polynomial bases), fewest numpy calls."""
+        j, s = self._history.segment1(t)
+        m1 = (x[:, None] ** self._prange).take(self._flat).prod(axis=1)  # m(x), (M,)
+        return np.asarray((s**self._kpow) @ (self._gcoef[j] @ m1), dtype=float)
+
     def __call__(self, x: ArrayLike, t: ArrayLike) -> FloatArray:
-        """u(x, t) = cost.greedy_control(g(x), dV/dx), shape (..., m)."""
+        """u(x, t), shape (..., m)."""
         x = np.asarray(x, dtype=float)
         tt = np.asarray(t, dtype=float)
-        if tt.ndim > 0:
-            x = np.broadcast_to(x, np.broadcast_shapes(tt.shape, x.shape[:-1]) + x.shape[-1:])
-        p = self.value_gradient(x, tt)
-        return np.asarray(self._cost.greedy_control(self._system.g(x), p), dtype=float)
+        if x.shape == (self.n_states,) and tt.ndim == 0 and self.polynomial:
+            p = self._gradient1(x, float(tt))
+        else:
+            if tt.ndim > 0:
+                x = np.broadcast_to(x, np.broadcast_shapes(tt.shape, x.shape[:-1])
+                                    + x.shape[-1:])
+            p = self.value_gradient(x, tt)
+        g = self._system.g(x)
+        if self._Mu is not None:
+            gTp = p @ g if x.ndim == 1 else np.einsum("...nm,...n->...m", g, p)
+            return np.asarray(gTp @ self._Mu, dtype=float)
+        return np.asarray(self._cost.greedy_control(g, p), dtype=float)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import scipy.signal as ss
 
+from adpkit import Status
 from adpkit.bases.polynomial import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
@@ -15,6 +16,7 @@ from adpkit.errors import (
     InvalidParameterError,
     NotStabilizingError,
     ShapeError,
+    UnknownOptionError,
 )
 from adpkit.oracles.game import game_care
 from adpkit.oracles.riccati import care
@@ -213,3 +215,62 @@ def test_bad_input(rtac_lin):
     with pytest.raises(InvalidParameterError, match="input bounds"):
         hinf_policy_iteration(system, TanhSaturatedCost(Q, R, [0.1]), QuadraticBasis(4),
                               GAMMA, K0, rng=0)
+
+
+# ----------------------------------------------------------------------------- issue 8 contract
+def test_options_validated_and_passed_as_keywords(rtac_lin, lqr_run):
+    for bad in ("max_outer", "n_eval", "max_inner"):
+        with pytest.raises(InvalidParameterError, match=bad):
+            HinfPIOptions(**{bad: 0})
+    with pytest.raises(InvalidParameterError, match="region"):
+        HinfPIOptions(region=(1.0, -1.0))
+    system, A, B, _ = rtac_lin
+    K0 = care(A, B, Q, R).K
+    with pytest.raises(UnknownOptionError, match="max_iter"):
+        hinf_policy_iteration(system, QuadraticCost(Q, R), QuadraticBasis(4), GAMMA, K0, rng=0,
+                              max_iter=3)
+    again = hinf_policy_iteration(system, QuadraticCost(Q, R), QuadraticBasis(4), GAMMA, K0,
+                                  rng=0, max_outer=50)  # the default, as a keyword
+    np.testing.assert_array_equal(again.weights, lqr_run.weights)
+
+
+def test_rng_is_required(rtac_lin):
+    system, A, B, _ = rtac_lin
+    K0 = care(A, B, Q, R).K
+    with pytest.raises(InvalidParameterError, match="rng"):
+        hinf_policy_iteration(system, QuadraticCost(Q, R), QuadraticBasis(4), GAMMA, K0)
+    a = hinf_policy_iteration(system, QuadraticCost(Q, R), QuadraticBasis(4), GAMMA, K0, rng=5)
+    b = hinf_policy_iteration(system, QuadraticCost(Q, R), QuadraticBasis(4), GAMMA, K0,
+                              rng=np.random.default_rng(5))
+    np.testing.assert_array_equal(a.eval_states, b.eval_states)
+
+
+def test_statuses_with_throw_false(rtac_lin):
+    system, A, B, _ = rtac_lin
+    K0 = care(A, B, Q, R).K
+    cost = QuadraticCost(Q, R)
+    few = hinf_policy_iteration(system, cost, QuadraticBasis(4), GAMMA, K0, rng=0, n_mesh=5,
+                                throw=False)
+    assert few.status is Status.NOT_EXCITED and "5 samples for 10 unknowns" in few.message
+    assert few.n_outer == 0 and np.all(np.isnan(few.weights))
+    unstable = hinf_policy_iteration(system, cost, QuadraticBasis(4), GAMMA, np.zeros((1, 4)),
+                                     rng=0, throw=False)
+    assert unstable.status is Status.NOT_STABILIZING and "u0 must be stabilizing" in (
+        unstable.message)
+    Kp = ss.place_poles(A, B, [-1.0, -1.5, -2.0, -2.5]).gain_matrix
+    lost = hinf_policy_iteration(system, cost, QuadraticBasis(4), GAMMA, Kp, rng=0,
+                                 max_inner=30, on_instability="raise", throw=False)
+    assert lost.status is Status.NOT_STABILIZING and len(lost.stability_losses) == 1
+    assert lost.n_outer == 1 and lost.inner_weights[0].shape[0] >= 1  # kept as far as it got
+    with pytest.warns(ConvergenceWarning, match="did not converge in 1"):
+        short = hinf_policy_iteration(system, cost, QuadraticBasis(4), GAMMA, K0, rng=0,
+                                      max_outer=1)
+    assert short.status is Status.MAX_ITER and short.n_iter == 1
+
+
+def test_policy_and_value_ignore_t(lqr_run):
+    x = lqr_run.eval_states[:5]
+    np.testing.assert_array_equal(lqr_run.policy(x, 3.0), lqr_run.policy(x))
+    np.testing.assert_array_equal(lqr_run.value(x, 3.0), lqr_run.value(x))
+    assert lqr_run.status is Status.SUCCESS and lqr_run.n_iter == lqr_run.n_outer
+    assert lqr_run.stats["n_policy_evaluations"] == sum(lqr_run.n_inner)
