@@ -232,8 +232,8 @@ class PiecewisePolynomial:
         """w(t), (L,) for a scalar t or (..., L) for times (...)."""
         tt = np.asarray(t, dtype=float)
         if tt.ndim == 0:
-            j, s = self.segment1(float(tt))
-            return np.asarray((s**self.kpow) @ self.coefficients[j], dtype=float)
+            j, s1 = self.segment1(float(tt))
+            return np.asarray((s1**self.kpow) @ self.coefficients[j], dtype=float)
         seg, s = self.segment(tt)
         return np.einsum("...k,...kl->...l", s[..., None] ** self.kpow, self.coefficients[seg])
 
@@ -749,6 +749,7 @@ def solve_finite_horizon(
         message = f"integrated the weight ODE from tf = {tf:g} to t0 = {t0f:g}: {sol.message}"
 
     if sol is None or sol.sol is None or not len(sol.sol.interpolants):
+        # no step was taken: the history is one degree-0 piece, w(t) = w(tf) at every time
         history = PiecewisePolynomial([tf, tf + 1.0], w_tf[None, None, :])
         t_grid, W, interp_err, n_steps = np.array([tf]), w_tf[None, :].copy(), 0.0, 0
     else:

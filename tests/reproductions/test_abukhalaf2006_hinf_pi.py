@@ -4,6 +4,7 @@ checks: test_all_experiments.py)."""
 import numpy as np
 
 from adpkit.reproductions import get_experiment
+from adpkit.solvers.hinf_pi import HinfPIOptions
 
 
 def test_quick_metrics(quick_run):
@@ -20,3 +21,12 @@ def test_deterministic():
     a = exp.run(cfg, np.random.default_rng(1))
     b = exp.run(cfg, np.random.default_rng(1))
     np.testing.assert_array_equal(a.arrays["nl_weights"], b.arrays["nl_weights"])
+
+
+def test_config_nests_the_solver_options():
+    exp = get_experiment("abukhalaf2006_hinf_pi")
+    full, quick = exp.make_config(), exp.make_config(quick=True)
+    assert isinstance(full.lq, HinfPIOptions) and isinstance(full.nl, HinfPIOptions)
+    assert (full.lq.n_mesh, full.nl.n_mesh, full.nl.tol_outer) == (200, 1200, 1e-8)
+    assert (quick.lq.max_outer, quick.nl.max_outer, quick.nl.n_mesh) == (40, 40, 600)
+    assert exp.make_config(overrides={"nl.region": "0.3"}).nl.region == 0.3
