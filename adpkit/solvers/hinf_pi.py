@@ -38,9 +38,10 @@ NOT_STABILIZING with ``on_instability="raise"``).
 Status: SUCCESS when both loops met their tolerances; MAX_ITER when the outer loop hit
 ``max_outer`` or an inner loop hit ``max_inner``; NOT_STABILIZING when u_0 (with d = 0) is not
 stable at x = 0 (no iteration is run: the weights are NaN) or, with ``on_instability="raise"``,
-an evaluated closed loop is not; NOT_EXCITED for a rank-deficient regression; DIVERGED for
-non-finite weights. ``throw=True`` raises the status's error (MAX_ITER warns), ``throw=False``
-returns the solution as far as it got.
+an evaluated closed loop is not; NOT_EXCITED for a rank-deficient regression; DIVERGED when
+the regression (f, g, k or an iterate on the mesh) or the weights are NaN or inf.
+``throw=True`` raises the status's error (MAX_ITER warns), ``throw=False`` returns the solution
+as far as it got.
 
 Reference: M. Abu-Khalaf, F. L. Lewis, J. Huang, "Policy iterations on the Hamilton-Jacobi-Isaacs
 equation for H-infinity state feedback control with input saturation," IEEE TAC 51(12), 2006.
@@ -360,7 +361,7 @@ def hinf_policy_iteration(
     InsufficientExcitationError
         The mesh regression matrix is rank deficient for the basis (``throw=True``).
     DivergenceError
-        Non-finite weights (``throw=True``).
+        A NaN or inf regression or non-finite weights (``throw=True``).
     InvalidParameterError
         Bad input, whatever ``throw``: u0 violates the input bounds of a TanhSaturatedCost on
         the mesh, bad options, a missing rng.
@@ -383,7 +384,7 @@ def hinf_policy_iteration(
     def evaluate(uX: FloatArray, dX: FloatArray) -> FloatArray:
         """Least-squares solution of the consistency equation (PE) on the mesh."""
         WX = cost.input_cost(uX)
-        if not np.all(np.isfinite(WX)):
+        if np.any(np.isinf(WX)) and np.all(np.isfinite(uX)):
             raise InvalidParameterError(
                 "the control exceeds the input bounds at some mesh points (W(u) = inf); use a "
                 "saturated initial control or a smaller region"
@@ -391,6 +392,11 @@ def hinf_policy_iteration(
         gu_kd = np.einsum("pnm,pm->pn", gX, uX) + np.einsum("pnq,pq->pn", kX, dX)
         Theta = Theta_f + np.einsum("pln,pn->pl", dsig, gu_kd)
         y = -(hX + WX - gamma**2 * np.sum(dX**2, axis=-1))
+        if not (np.all(np.isfinite(Theta)) and np.all(np.isfinite(y))):
+            raise DivergenceError(
+                "policy evaluation: the regression is NaN or inf on the mesh (f, g, k, the "
+                "control or the disturbance iterate is not finite there)"
+            )
         fit = full_rank_lstsq(
             Theta, y, what=f"the mesh regression matrix Theta ({X.shape[0]} x {L})",
             rtol=opt.rank_rtol,

@@ -12,6 +12,7 @@ from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import (
     ConvergenceWarning,
+    DivergenceError,
     InsufficientExcitationError,
     InvalidParameterError,
     NotStabilizingError,
@@ -245,6 +246,18 @@ def test_rng_is_required(rtac_lin):
     np.testing.assert_array_equal(a.eval_states, b.eval_states)
 
 
+class _NaNAwayFromZero:
+    """u = -K0 x near x = 0 (stabilizing there), NaN where |x_1| > 0.5 (on part of the mesh)."""
+
+    def __init__(self, K0):
+        self.K0 = K0
+
+    def __call__(self, x):
+        x = np.asarray(x, dtype=float)
+        u = -x @ self.K0.T
+        return np.where(np.abs(x[..., :1]) > 0.5, np.nan, u)
+
+
 def test_statuses_with_throw_false(rtac_lin):
     system, A, B, _ = rtac_lin
     K0 = care(A, B, Q, R).K
@@ -262,6 +275,11 @@ def test_statuses_with_throw_false(rtac_lin):
                                  max_inner=30, on_instability="raise", throw=False)
     assert lost.status is Status.NOT_STABILIZING and len(lost.stability_losses) == 1
     assert lost.n_outer == 1 and lost.inner_weights[0].shape[0] >= 1  # kept as far as it got
+    nan_u0 = hinf_policy_iteration(system, cost, QuadraticBasis(4), GAMMA, _NaNAwayFromZero(K0),
+                                   rng=0, throw=False)
+    assert nan_u0.status is Status.DIVERGED and "NaN" in nan_u0.message
+    with pytest.raises(DivergenceError, match="NaN"):
+        hinf_policy_iteration(system, cost, QuadraticBasis(4), GAMMA, _NaNAwayFromZero(K0), rng=0)
     with pytest.warns(ConvergenceWarning, match="did not converge in 1"):
         short = hinf_policy_iteration(system, cost, QuadraticBasis(4), GAMMA, K0, rng=0,
                                       max_outer=1)
