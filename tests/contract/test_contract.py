@@ -88,7 +88,7 @@ def _same_behaviour(a: Solution, b: Solution, case) -> None:
 
 
 def test_cases_cover_every_solver_and_learner():
-    names = " ".join(IDS)
+    names = {i.split("[")[0] for i in IDS}
     for required in ("policy_iteration", "value_iteration", "q_learning", "actor_critic", "hdp",
                      "solve_finite_horizon", "hinf_policy_iteration", "NNIdentifier",
                      "OnlineRegulator", "OnlineTracker", "CTSingleApproximator"):
