@@ -23,23 +23,16 @@ from adpkit.reproductions.paper_factories import dierks2009_tracker
 @dataclass(frozen=True)
 class Config:
     """x0, run length, the sigmoid input weights, the RBF grid and rcond are UNKNOWN in the
-    source (defaults not in the source); gains, j, noise and unit counts are the slide's."""
+    source (defaults not in the source); gains, j, noise and unit counts are the slide's: the
+    defaults of :class:`OnlineTrackerOptions` (``tracker``, e.g. ``--set tracker.rcond=0.2``)."""
 
     n_steps: int = 3000
-    alpha_ec: float = 0.1
-    alpha_ea: float = 0.1
-    alpha_d: float = 0.05
-    j: int = 11
-    K0: float = 0.1
-    noise_variance: float = 0.04
-    rcond: float = 0.1
+    tracker: OnlineTrackerOptions = OnlineTrackerOptions()
     x0: tuple[float, float] = (0.0, 0.0)
 
 
 def run(config: Config, rng: np.random.Generator) -> Result:
-    opts = OnlineTrackerOptions(alpha_ec=config.alpha_ec, alpha_ea=config.alpha_ea,
-                                alpha_d=config.alpha_d, j=config.j, K0=config.K0,
-                                noise_variance=config.noise_variance, rcond=config.rcond)
+    opts = config.tracker
     net_seed, noise_seed = rng.integers(2**32, size=2)
     xd = rotating_reference(config.n_steps)
     res = dierks2009_tracker(np.random.default_rng(net_seed), opts).run(
@@ -55,7 +48,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "rms_error_last_quarter": res.rms_error(0.25),
         "rms_error_initial_controller": base.rms_error(0.25),
         "rms_ratio": res.rms_error(0.25) / base.rms_error(0.25),
-        "noise_std_floor": float(np.sqrt(2 * config.noise_variance)),
+        "noise_std_floor": float(np.sqrt(2 * opts.noise_variance)),
         **{f"max_norm_{k}": float(v.max()) for k, v in norms.items()},
     }
     return Result(metrics=metrics, arrays={

@@ -15,7 +15,7 @@ import numpy as np
 from adpkit import ContinuousLinearSystem, QuadraticBasis, QuadraticCost
 from adpkit.learners.ct_single_approximator import (
     CTSingleApproximator,
-    SingleApproximatorOptions,
+    CTSingleApproximatorOptions,
 )
 from adpkit.oracles import care
 from adpkit.reproductions.base import Check, Experiment, Result, register
@@ -24,13 +24,14 @@ from adpkit.systems.converse_hjb import OPTIMAL_WEIGHTS, ConverseHJBSystem
 
 @dataclass(frozen=True)
 class Config:
-    """Every value here is not in the source (S0-11 is RECONSTRUCTED, UNVERIFIED)."""
+    """Every value here is not in the source (S0-11 is RECONSTRUCTED, UNVERIFIED).
+
+    ``approximator`` holds the learner's options (``--set approximator.alpha=20``); the
+    experiment integrates with dt = 0.01 (the learner's default is 0.005).
+    """
 
     t_final: float = 40.0
-    alpha: float = 50.0
-    alpha_s: float = 1.0
-    probe_amplitude: float = 1.0
-    dt: float = 0.01
+    approximator: CTSingleApproximatorOptions = CTSingleApproximatorOptions(dt=0.01)
     x0: tuple[float, float] = (1.0, 1.0)
 
 
@@ -39,8 +40,7 @@ LIN_B = ((2.0,), (1.6,))
 
 
 def run(config: Config, rng: np.random.Generator) -> Result:
-    opts = SingleApproximatorOptions(alpha=config.alpha, alpha_s=config.alpha_s,
-                                     probe_amplitude=config.probe_amplitude, dt=config.dt)
+    opts = config.approximator
     cost, basis = QuadraticCost(np.eye(2), 1.0), QuadraticBasis(2)
     conv = CTSingleApproximator(ConverseHJBSystem(), cost, basis, options=opts).run(
         config.x0, config.t_final)

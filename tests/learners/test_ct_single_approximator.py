@@ -7,7 +7,7 @@ from adpkit import ContinuousLinearSystem, QuadraticBasis, QuadraticCost, check_
 from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
 from adpkit.learners.ct_single_approximator import (
     CTSingleApproximator,
-    SingleApproximatorOptions,
+    CTSingleApproximatorOptions,
 )
 from adpkit.oracles import care
 from adpkit.systems.converse_hjb import OPTIMAL_WEIGHTS, ConverseHJBSystem
@@ -48,7 +48,7 @@ def test_linear_weights_reach_care():
 
 
 def test_stabilizing_term_matters_without_it_the_run_diverges():
-    opts = SingleApproximatorOptions(alpha_s=0.0, state_bound=1e3)
+    opts = CTSingleApproximatorOptions(alpha_s=0.0, state_bound=1e3)
     with pytest.raises(DivergenceError, match="diverged at t"):
         CTSingleApproximator(LIN, COST, QuadraticBasis(2), options=opts).run(
             [1.0, 1.0], 40.0)
@@ -87,6 +87,6 @@ def test_bad_input():
     with pytest.raises(ShapeError, match="square invertible"):
         learner.run([1.0, 1.0], 1.0, reference=(np.sin, np.cos))
     with pytest.raises(InvalidParameterError, match="alpha"):
-        SingleApproximatorOptions(alpha=-1.0)
+        CTSingleApproximatorOptions(alpha=-1.0)
     with pytest.raises(ShapeError, match="basis"):
         CTSingleApproximator(LIN, COST, QuadraticBasis(3))
