@@ -28,8 +28,10 @@ Vamvoudakis-Lewis (Automatica 2010) and Dierks-Jagannathan normalized-gradient c
        Wdot_2 = (alpha_s / 2) dphi(x) g D R^{-1} g^T grad J_s(x),
    with D = I for the quadratic cost and D = diag(1 - (u^_i / A_i)^2) (the derivative of tanh)
    for the saturated one, whose R is diagonal, so that Wdot_2 is the exact descent direction
-   in both cases; it is applied only while the closed loop does not decrease J_s (dJ_s/dt > 0, indicator Pi(x)).
-4. Tuning law:  Wdot = -alpha s e / (s^T s + 1)^2 + Pi(x) (alpha_s / 2) dphi g D R^{-1} g^T grad J_s.
+   in both cases; it is applied only while the closed loop does not decrease J_s
+   (dJ_s/dt > 0, indicator Pi(x)).
+4. Tuning law:
+       Wdot = -alpha s e / (s^T s + 1)^2 + Pi(x) (alpha_s / 2) dphi g D R^{-1} g^T grad J_s.
 
 Excitation: a probing signal n(t) is added to the applied input for t < t_probe (default the
 sum of sinusoids of Vamvoudakis & Lewis 2010, literature, unverified); the residual e and the
@@ -64,7 +66,7 @@ from adpkit._casadi import require_casadi, trace
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_last_axis, check_positive
 from adpkit.bases.base import Basis
-from adpkit.costs.base import StateQuadraticCost
+from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import DivergenceError, InvalidParameterError, NotAvailableError, ShapeError
 from adpkit.hamiltonian import hamiltonian
@@ -256,7 +258,7 @@ class CTSingleApproximator:
     def __init__(
         self,
         system: ContinuousTimeSystem,
-        cost: StateQuadraticCost,
+        cost: QuadraticCost | TanhSaturatedCost,
         basis: Basis,
         *,
         lyapunov_gradient: Callable[[FloatArray], FloatArray] | None = None,
@@ -294,7 +296,7 @@ class CTSingleApproximator:
 
     def _greedy(self, W: FloatArray, x: FloatArray, gx: FloatArray) -> FloatArray:
         dV = np.einsum("...ln,...l->...n", self.phi.jacobian(x), W)
-        return self.cost.greedy_control(gx, dV)  # type: ignore[attr-defined,no-any-return]
+        return self.cost.greedy_control(gx, dV)
 
     def _feedforward(self, x: FloatArray, gx: FloatArray, t: float,
                      reference: Reference) -> FloatArray:
@@ -302,9 +304,9 @@ class CTSingleApproximator:
         xd, xd_dot = (np.asarray(reference[0](t), float), np.asarray(reference[1](t), float))
         rhs = xd_dot - self.system.f(xd)
         if gx.ndim == 2:
-            return np.linalg.solve(gx, rhs)
+            return np.asarray(np.linalg.solve(gx, rhs), dtype=float)
         gb, rb = np.broadcast_arrays(gx, rhs[..., None])
-        return np.linalg.solve(gb, rb)[..., 0]
+        return np.asarray(np.linalg.solve(gb, rb)[..., 0], dtype=float)
 
     def control(self, W: FloatArray, x: FloatArray) -> FloatArray:
         """u^ = the cost's greedy control at dV/dx = dphi^T W (quadratic: -1/2 R^{-1} g^T dV),
@@ -326,7 +328,7 @@ class CTSingleApproximator:
         J = self.phi.jacobian(x) if J is None else J  # (..., L, n)
         g = self.system.g(x) if gx is None else gx
         dV = np.einsum("...ln,...l->...n", J, W)
-        u = self.cost.greedy_control(g, dV)  # type: ignore[attr-defined]
+        u = self.cost.greedy_control(g, dV)
         fx = self.system.f(x) if drift is None else drift
         xdot = fx + np.einsum("...ij,...j->...i", g, u)
         s = np.einsum("...ln,...n->...l", J, xdot)

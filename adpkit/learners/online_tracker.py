@@ -47,7 +47,8 @@ from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, check_last_axis
 from adpkit.bases.base import Basis
-from adpkit.costs.base import StateQuadraticCost
+from adpkit.costs.quadratic import QuadraticCost
+from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
 from adpkit.learners.online_regulator import critic_update
 from adpkit.options import Options, option, resolve_options
@@ -209,18 +210,29 @@ class OnlineTrackerResult(Solution):
         time index k (an integer in [0, T], as :func:`adpkit.simulate` passes it). x is
         (..., n) for a single run, (..., B, n) for a batch (learner b at x[..., b, :]).
         """
+        x, xd = self._at(x, t)
+        return self.learner.control(x, xd, self.theta, self.W_ea)
+
+    def value(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """The error critic J^_e = W_ec^T phi(e), e = h(x) - x_{d,k}, at time index k = t."""
+        x, xd = self._at(x, t)
+        lr = self.learner
+        return np.einsum("...l,...l->...", lr.phi(lr.h(x) - xd), self.W_ec)
+
+    def _at(self, x: ArrayLike, t: float | None) -> tuple[FloatArray, FloatArray]:
+        """(x, x_{d,k}) for the time index k = t of the reference."""
         if t is None:
             raise InvalidParameterError(
-                "the tracker's policy needs the time index k of its reference: policy(x, k)")
+                "the tracker's policy and value need the time index k of its reference: "
+                "policy(x, k)")
         k = float(t)
         T = self.desired.shape[0] - 1
         if not k.is_integer() or not 0 <= k <= T:
             raise InvalidParameterError(
                 f"t must be an integer time index in [0, {T}] of the reference, got {t!r}")
-        lr = self.learner
         x = as_float_array("x", x)
-        check_last_axis("x", x, lr.n)
-        return lr.control(x, self.desired[int(k)], self.theta, self.W_ea)
+        check_last_axis("x", x, self.learner.n)
+        return x, self.desired[int(k)]
 
 
 class OnlineTracker:
@@ -246,7 +258,7 @@ class OnlineTracker:
     def __init__(
         self,
         system: DiscreteTimeSystem,
-        cost: StateQuadraticCost,
+        cost: QuadraticCost | TanhSaturatedCost,
         critic_basis: Basis,
         actor_basis: Basis,
         feedforward_basis: Basis,
@@ -514,11 +526,12 @@ class OnlineTracker:
         xs = np.stack(hist["x"])
         inputs = np.stack(us) if us else np.empty((0,) + state.x.shape[:-1] + (self.m,))
         n_done = xs.shape[0]
+        xd_run = xd[:n_done] if one or xd.ndim == 3 else xd[:n_done, None]
         res = OnlineTrackerResult(
             status=status, message=message, n_iter=n_done - 1,
             stats={"n_diverged": n_div, "critic_updates": max(n_done - self.options.j, 0)
                    if self.learn else 0},
-            states=xs, desired=xd, errors=self.h(xs) - (xd[:n_done] if one or xd.ndim == 3 else xd[:n_done, None]), inputs=inputs,
+            states=xs, desired=xd, errors=self.h(xs) - xd_run, inputs=inputs,
             theta_hist=np.stack(hist["theta"]), W_ec_hist=np.stack(hist["W_ec"]),
             W_ea_hist=np.stack(hist["W_ea"]), theta=state.theta, W_ec=state.W_ec,
             W_ea=state.W_ea, diverged=np.asarray(state.diverged),
