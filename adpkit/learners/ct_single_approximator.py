@@ -468,8 +468,10 @@ class CTSingleApproximator:
         """Integrate the plant and the weights together from x0 ((n,) or (B, n)) over
         [0, t_final] by fixed RK4 steps of about ``options.dt``, sampled at ``n_samples``.
 
-        ``reference = (x_d, xdot_d)`` selects the tracker form (g must be square invertible).
-        No initial stabilizing control is needed: W0 defaults to 0. ``throw=True`` raises
+        ``reference = (x_d, xdot_d)`` selects the tracker form (g must be square invertible);
+        the result keeps it for its policy, so module-level functions (not lambdas) keep the
+        result savable. No initial stabilizing control is needed: W0 defaults to 0.
+        ``throw=True`` raises
         :class:`~adpkit.errors.DivergenceError` when a learner diverged; ``throw=False``
         returns the result with status DIVERGED and the message instead.
         """

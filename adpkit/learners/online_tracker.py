@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import types
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -385,12 +385,16 @@ class OnlineTracker:
         xd1 = _per_learner("desired_next", data.desired_next, B, self.m)
         w = None if data.noise is None else _per_learner("noise", data.noise, B, self.n)
         freeze = self.options.on_divergence == "freeze"
-        act = np.flatnonzero(~div) if freeze else np.arange(B)
-        new = {f: a.copy() for f, a in old.items()}
-        new["u"][:] = np.nan
         diagnostics = list(state.diagnostics)
         filled = min(state.n_filled + 1, self.options.j) if self.learn else state.n_filled
-        if act.size:
+        act = np.flatnonzero(~div) if freeze else np.arange(B)
+        if not freeze:  # all learners step (a divergence raises)
+            with np.errstate(over="ignore", invalid="ignore"):
+                new = self._advance(state.k, old, xd, xd1, w, filled, check=True)[0]
+        else:
+            new = {f: a.copy() for f, a in old.items()}
+            new["u"][:] = np.nan
+        if freeze and act.size:
             sub = {f: old[f][act] for f in fields[:-1]}
             with np.errstate(over="ignore", invalid="ignore"):
                 out, bad, what = self._advance(state.k, sub, xd[act], xd1[act],
@@ -401,7 +405,7 @@ class OnlineTracker:
                 new[f][good] = part[~bad]
             for i in np.flatnonzero(bad):
                 b = int(act[i])
-                diagnostics.append(f"learner {b} diverged at step {state.k + 1}: {what[i]}; "
+                diagnostics.append(f"learner {b} diverged at step {state.k + 1}: {what[int(i)]}; "
                                    f"frozen at step {state.k}")
                 div[b], step[b] = True, state.k + 1
         if one:
@@ -411,9 +415,9 @@ class OnlineTracker:
                                    diverged_step=step, diagnostics=tuple(diagnostics), **new)
 
     def _advance(
-        self, k: int, s: dict[str, FloatArray], xd: FloatArray, xd1: FloatArray,
+        self, k: int, s: Mapping[str, FloatArray], xd: FloatArray, xd1: FloatArray,
         w: FloatArray | None, filled: int, *, check: bool,
-    ) -> tuple[dict[str, FloatArray], np.ndarray, list[str]]:
+    ) -> tuple[dict[str, FloatArray], np.ndarray, dict[int, str]]:
         """(36)-(41) for the learners given (leading axis); returns the new arrays, the rows
         that diverged and what crossed which bound (``check`` raises at the first instead)."""
         opt = self.options
@@ -460,11 +464,12 @@ class OnlineTracker:
             if check and bad_w.any():
                 raise DivergenceError(f"online tracker weights diverged at step {k + 1}: "
                                       f"max |weight| = {float(np.max(wbig[bad_w])):.3g}")
-        what = [
-            f"max |x| = {_row_max(x_next)[i]:.3g} exceeds {opt.state_bound:g} (or is not finite)"
+        xbig = _row_max(x_next)
+        what = {
+            int(i): f"max |x| = {xbig[i]:.3g} exceeds {opt.state_bound:g} (or is not finite)"
             if bad_x[i] else
             f"max |weight| = {wbig[i]:.3g} exceeds {opt.weight_bound:g} (or is not finite)"
-            if bad_w[i] else "" for i in range(x.shape[0])]
+            for i in np.flatnonzero(bad_x | bad_w)}
         out = {"x": x_next, "theta": theta, "W_ec": W_ec, "W_ea": W_ea, "X": X, "Y": Y, "E": E,
                "u": u}
         return out, bad_x | bad_w, what
