@@ -207,8 +207,8 @@ class CTSingleApproximatorResult(Solution):
         The probing signal is not part of the policy.
         """
         lr = self.learner
-        e, xd = self._error(x, t)
-        if self.reference is None or xd is None or t is None:
+        e, _ = self._error(x, t)
+        if self.reference is None or t is None:  # (_error refuses t = None with a reference)
             return lr.control(self.W, e)
         x = np.asarray(x, dtype=float)
         gx = lr.system.g(x)

@@ -251,8 +251,9 @@ class OnlineTracker:
         bases take m inputs and ``g`` must be given. Default: y = x (n = m)
     options : :class:`OnlineTrackerOptions`, or its fields as keywords
 
-    ``g`` and ``output`` are kept in the result: module-level functions or methods keep it
-    savable (a lambda can only be pickled away with the rest if at all).
+    ``g`` and ``output`` are kept in the result (its policy needs them): module-level
+    functions or methods of a plant object keep it savable; with a lambda, ``save`` raises
+    :class:`~adpkit.errors.SerializationError`.
     """
 
     def __init__(

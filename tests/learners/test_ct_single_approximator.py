@@ -9,7 +9,13 @@ import pytest
 import adpkit
 from adpkit import ContinuousLinearSystem, QuadraticBasis, QuadraticCost, Status, check_system
 from adpkit.costs import TanhSaturatedCost
-from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError, UnknownOptionError
+from adpkit.errors import (
+    DivergenceError,
+    InvalidParameterError,
+    NotAvailableError,
+    ShapeError,
+    UnknownOptionError,
+)
 from adpkit.learners.ct_single_approximator import (
     CTSingleApproximator,
     CTSingleApproximatorOptions,
@@ -38,9 +44,9 @@ class SoftSpring(ContinuousTimeSystem):
         return np.stack([-x1 + x2, 1.5 * x1 - x2 - 0.1 * x1**3], axis=-1)
 
     def g(self, x):
-        x = np.asarray(x, dtype=float)
-        x1 = x[..., 0]
-        return np.stack([0.0 * x1, 1.0 + 0.0 * x1], axis=-1)[..., None]
+        # numpy operators on a (..., 1) slice only, so that to_casadi can trace it
+        x1 = x[..., :1]
+        return np.concatenate([0.0 * x1, 1.0 + 0.0 * x1], axis=-1)[..., None]
 
 
 SPRING = SoftSpring()
@@ -200,8 +206,9 @@ def test_divergence_raise_and_freeze():
 @pytest.mark.parametrize("cost", [COST, TanhSaturatedCost(np.eye(2), 1.0, [0.5])],
                          ids=["quadratic", "tanh"])
 def test_stabilizing_term_is_the_descent_direction_of_dJs_dt(cost, rng):
-    # Wdot_2 = -alpha_s/2... written in closed form must equal -alpha_s d(dJ_s/dt)/dW, checked
-    # by central differences of dJ_s/dt = x^T (f + g u^(W)) through the cost's greedy control
+    # the closed-form stabilizing term must equal -alpha_s d(dJ_s/dt)/dW (where dJ_s/dt > 0),
+    # checked by central differences of dJ_s/dt = x^T (f + g u^(W)) through the cost's greedy
+    # control (for the tanh cost this checks the factor D = diag(1 - (u / A)^2))
     on, off = spring_learner(cost, alpha_s=2.0), spring_learner(cost, alpha_s=0.0)
     for _ in range(5):
         x, W = rng.uniform(-1, 1, 2), rng.uniform(-1, 1, 3)
@@ -250,6 +257,21 @@ def test_tracker_form_policy_needs_the_time():
     u_e = cost.greedy_control(B, QuadraticBasis(2).jacobian(e).T @ res.W)
     np.testing.assert_allclose(res.policy(x, t), u_d + u_e, rtol=1e-12)
     np.testing.assert_allclose(res.value(x, t), QuadraticBasis(2).value(res.W, e))
+    pytest.importorskip("casadi")
+    with pytest.raises(NotAvailableError, match="regulation form"):
+        res.to_casadi()
+
+
+def test_to_casadi_of_a_batch_is_refused_but_each_learner_has_one():
+    pytest.importorskip("casadi")
+    res = spring_learner().run(np.array([[1.0, -0.5], [0.5, 0.5]]), 1.0, n_samples=3)
+    with pytest.raises(NotAvailableError, match="single learner"):
+        res.to_casadi()
+    one = spring_learner().run([0.5, 0.5], 1.0, n_samples=3)
+    F = one.to_casadi()
+    x = np.array([0.3, -0.7])
+    np.testing.assert_allclose(np.asarray(F(x, 0.0), float).ravel(), one.policy(x), rtol=1e-12)
+    np.testing.assert_allclose(one.policy(x), res.policy(np.array([x, x]))[1], rtol=1e-12)
 
 
 def _xd(t):

@@ -39,6 +39,10 @@ class DampedPendulumDT(DiscreteTimeSystem):
         x = np.asarray(x, dtype=float)
         return np.broadcast_to(np.array([[0.5, 0.1], [0.0, 0.4]]), x.shape[:-1] + (2, 2))
 
+    def position(self, x):
+        """A tracked output map y = h(x) (here all of x)."""
+        return np.asarray(x, dtype=float)
+
 
 PLANT = DampedPendulumDT()
 XD = 0.5 * rotating_reference(200)
@@ -249,3 +253,16 @@ def test_bad_input():
         tr.run(np.zeros((3, 2)), XD, [1, 2])
     with pytest.raises(ShapeError, match="cost"):
         OnlineTracker(PLANT, QuadraticCost(np.eye(3), np.eye(2)), tr.phi, tr.sigma, tr.psi)
+
+
+def test_output_and_g_methods_are_kept_savable(tmp_path):
+    base = pendulum_tracker()
+    tr = OnlineTracker(PLANT, base.cost, base.phi, base.sigma, base.psi, g=PLANT.g,
+                       output=PLANT.position, j=7, K0=-0.8, noise_variance=1e-4)
+    res = tr.run([0.3, -0.2], XD[:30], 3)
+    np.testing.assert_array_equal(res.states, base.run([0.3, -0.2], XD[:30], 3).states)
+    res.save(tmp_path / "tracker.npz")
+    again = adpkit.load(tmp_path / "tracker.npz", allow=(type(PLANT).__module__.split(".")[0],))
+    x = np.array([[0.1, 0.2], [-0.3, 0.0]])
+    np.testing.assert_array_equal(again.policy(x, 12), res.policy(x, 12))
+    np.testing.assert_array_equal(again.value(x, 12), res.value(x, 12))
