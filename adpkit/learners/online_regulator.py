@@ -4,9 +4,12 @@ Reference: T. Dierks & S. Jagannathan, "Online optimal control of affine nonline
 systems with unknown internal dynamics by using time-based policy update," IEEE TNNLS 23(7):
 1118-1129, 2012 (seed-spec S0-06, section III notes 1 and 2).
 
-Problem: x_{k+1} = f(x_k) + g(x_k) u_k, cost J(x_k) = sum_{i>=k} r_i, r_k = Q(x_k) + u_k^T R u_k.
-Optimal control (20): u*_k = -1/2 R^{-1} g^T(x_k) dJ(x_{k+1})/dx_{k+1}. Only g is needed (f is
-never used by the learner; the plant is only sampled).
+Problem: x_{k+1} = f(x_k) + g(x_k) u_k, cost J(x_k) = sum_{i>=k} r_i, r_k = Q(x_k) + W(u_k)
+(W(u) = u^T R u for :class:`~adpkit.QuadraticCost`, the tanh integral of
+:class:`~adpkit.costs.TanhSaturatedCost` for bounded inputs). Optimal control (20):
+u*_k = -1/2 R^{-1} g^T(x_k) dJ(x_{k+1})/dx_{k+1} (quadratic W; always computed by the cost's
+``greedy_control``). Only g is needed (f is never used by the learner; the plant is only
+sampled).
 
 Critic, J^ = W_c^T phi(x) (21)-(22). TD residual (23):
     e_{c,k} = r_{k-1} + W_{c,k}^T (phi(x_k) - phi(x_{k-1})) = r_{k-1} + W_{c,k}^T dphi_{k-1}.
@@ -17,7 +20,7 @@ Update (26):  W_{c,k+1} = X_k (X_k^T X_k)^{-1} (alpha_c E_{c,k}^T - Y_k^T),
 which makes (27) E_{c,k+1}^T = Y_k^T + X_k^T W_{c,k+1} = alpha_c E_{c,k}^T hold exactly.
 
 Actor, u^ = W_A^T sigma(x) (28)-(29), updated causally at k+1 with x_k, x_{k+1} and W_{c,k+1}:
-    (30) e_{a,k} = W_{A,k}^T sigma(x_k) + 1/2 R^{-1} g^T(x_k) grad phi^T(x_{k+1}) W_{c,k+1},
+    (30) e_{a,k} = W_{A,k}^T sigma(x_k) - u*(x_k; grad phi^T(x_{k+1}) W_{c,k+1}),
     (31) W_{A,k+1} = W_{A,k} - alpha_a sigma(x_k) e_{a,k}^T / (sigma^T(x_k) sigma(x_k) + 1).
 
 Implementation choices (seed-spec III):
@@ -29,6 +32,14 @@ Implementation choices (seed-spec III):
   relative cutoff ``rcond``) because X_k^T X_k is badly conditioned when the high-order terms of
   phi are tiny, or by a plain LU solve (``solver="solve"``). With j > L, (26) is read as the
   least-squares solution of X_k^T W = alpha_c E^T - Y^T and (27) holds only in that sense.
+* Why (26) does not use :func:`adpkit._linalg.full_rank_lstsq`: that rule fits a weight vector
+  that the data must determine, and refuses a rank-deficient regressor. Here X_k has condition
+  numbers up to ~1e15 on example 1 at every step (the high-order differences of phi are tiny)
+  and that is expected: the cutoff ``rcond`` is an intentional regularization (a truncated-SVD
+  solve that drops the directions the buffer cannot resolve, as the paper's pseudo-inverse
+  reading of (26)), not a full-rank check. :func:`critic_update` therefore keeps its own
+  truncated SVD, written to give exactly numpy's ``pinv(rtol=rcond)`` plus the condition number
+  for the run's ``stats``.
 * ``solver="ridge"`` (optional, for throughput; not in the source) replaces the pseudo-inverse
   of (26) by the Tikhonov-regularized normal equations
       (X_k^T X_k + lambda I) z = alpha_c E_{c,k}^T - Y_k^T,   W_{c,k+1} = X_k z,
@@ -50,112 +61,123 @@ Implementation choices (seed-spec III):
   diverged in trials); ``"both"`` does both; ``"none"`` neither. Transitions into a reset keep
   the true successor x_{k+1} = f(x_k) + g(x_k) u_k as data; only the next state is replaced.
 
-The learner's g(x) is a pluggable callable (the known g by default, or an identifier's g_hat).
-All arrays carry leading batch axes, so B independent learners run in one vectorized update.
+Learner protocol: :meth:`OnlineRegulator.init` gives the state at k = 0, the pure
+:meth:`OnlineRegulator.update` (state, data) -> new state does one step, and
+:meth:`OnlineRegulator.run` loops it and returns an :class:`OnlineRegulatorResult`
+(an :class:`adpkit.Solution`). The learner's g(x) is a pluggable callable (the known g by
+default, or an identifier's g_hat). All arrays carry leading batch axes, so B independent
+learners run in one vectorized update.
+
+Numba backend (``backend="numba"``): a second, compiled copy of (23)-(31) for linear plants with
+polynomial bases and a quadratic cost (:mod:`adpkit.learners._online_regulator_numba`); numba is
+in the ``test`` extra, so its equivalence tests with this numpy path run in ``make test``.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import functools
+import time
+import typing
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import Any, Literal
+from dataclasses import dataclass, field
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
+from adpkit._linalg import as_generator
 from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, check_last_axis, check_option, check_positive
+from adpkit._validation import as_float_array, check_last_axis
 from adpkit.bases.base import Basis
+from adpkit.costs.base import StateQuadraticCost
 from adpkit.costs.quadratic import QuadraticCost
-from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError, missing_dependency
+from adpkit.errors import (
+    DivergenceError,
+    InvalidParameterError,
+    NotAvailableError,
+    ShapeError,
+    missing_dependency,
+)
+from adpkit.options import Options, option, resolve_options
+from adpkit.solution import Solution, Status, finish
 from adpkit.systems.base import DiscreteTimeSystem
 
 GFunction = Callable[[FloatArray], FloatArray]
 """g(x): (..., n) -> (..., n, m), the input matrix the learner designs with."""
 
 Excitation = Literal["reset", "noise", "both", "none"]
-_EXCITATIONS = ("reset", "noise", "both", "none")
-_SOLVERS = ("lstsq", "solve", "ridge")
 Solver = Literal["lstsq", "solve", "ridge"]
+RNG = np.random.Generator | int
 
 
 @dataclass(frozen=True)
-class OnlineRegulatorOptions:
+class OnlineRegulatorOptions(Options):
     """Tuning of :class:`OnlineRegulator` (defaults: seed-spec S0-06, example 1).
 
     Attributes
     ----------
     alpha_c : critic rate of (26)-(27), 0 <= alpha_c < 1 (slide: 1e-6)
-    alpha_a : actor rate of (31) (slide: 0.1)
-    j : number of past transitions in (24); None means j = L (III note 1; UNKNOWN in the source)
-    solver : "lstsq" (SVD pseudo-inverse, recommended), "solve" (LU; only for j = L) or
-        "ridge" (optional, cheaper: Tikhonov-regularized normal equations of (26), see the
+    alpha_a : actor rate of (31), > 0 (slide: 0.1)
+    j : number of past transitions in (24), >= 1; None means j = L (III note 1; UNKNOWN in the
+        source). j < L is refused by :class:`OnlineRegulator` (it depends on the basis).
+    solver : "lstsq" (truncated SVD pseudo-inverse, recommended), "solve" (LU; only for j = L)
+        or "ridge" (optional, cheaper: Tikhonov-regularized normal equations of (26), see the
         module docstring; not the source's update, its accuracy cost is benchmarked)
-    ridge : relative Tikhonov weight of solver "ridge": lambda = ridge * trace(X_k^T X_k)
+    ridge : relative Tikhonov weight of solver "ridge", > 0: lambda = ridge * trace(X_k^T X_k)
         (default 1e-14, not in the source: on example 1, 3000 steps, seeds 0-29, 1e-15 met
         B1/B2 for 30, 1e-14 for 28, 1e-12 for 20; at 1e-16 the Cholesky of the squared
         conditioning breaks down and learners diverge; ignored by the other solvers)
-    rcond : relative singular-value cutoff of the pseudo-inverse (default 1e-7, not in the
+    rcond : relative singular-value cutoff of the pseudo-inverse, > 0 (default 1e-7, not in the
         source: on example 1, 1e-9 and below let the ill-conditioned X_k blow the high-order
-        weights up, 1e-6 and above leave them noisier; 1e-7 met B1/B2 for 28 of 30 seeds)
+        weights up, 1e-6 and above leave them noisier; 1e-7 met B1/B2 for 28 of 30 seeds).
+        An intentional regularization of (26), not a rank check (see the module docstring).
     excitation : "reset", "noise", "both" or "none" (III note 2; UNKNOWN in the source)
-    reset_every : steps between state resets (default 10, not in the source)
-    reset_low, reset_high : box of the uniform resets (default [-1, 1] per axis, not in the source)
-    noise_std : standard deviation of the probing noise added to u
-    state_bound : a run stops with DivergenceError when max |x| exceeds it
-    weight_bound : ... or when max |W_c|, |W_A| exceeds it
+    reset_every : steps between state resets, >= 1 (default 10, not in the source)
+    reset_low, reset_high : box of the uniform resets, reset_low < reset_high (default [-1, 1]
+        per axis, not in the source)
+    noise_std : standard deviation of the probing noise added to u, >= 0
+    state_bound : a learner diverges when max |x| exceeds it (> 0)
+    weight_bound : ... or when max |W_c|, |W_A| exceeds it (> 0)
+    on_divergence : what a learner that crosses a bound, goes non-finite or meets a singular
+        X_k^T (solver "solve") does: "raise" (default) stops the whole run (status DIVERGED:
+        :class:`DivergenceError` with ``throw=True``); "freeze" stops updating that learner
+        only (its state stays at the last good step), records the step and the diagnostic in
+        the state and result, and lets the other learners of the batch go on (the run is
+        DIVERGED only when every learner diverged)
     backend : "numpy" (default; batched numpy, one vectorized update per step) or "numba"
-        (optional extra ``fast``; :meth:`OnlineRegulator.run` only, for a
-        :class:`~adpkit.DiscreteLinearSystem` with the default g, polynomial bases, a quadratic
-        cost and solver "lstsq" or "ridge"): each learner's whole run in one compiled loop,
-        learners in parallel threads; the same operations (ridge: a Cholesky instead of
-        numpy's LU of the same SPD system), so the same numbers to rounding
-    on_divergence : what a learner that crosses a bound (or goes non-finite) does: "raise"
-        (default) stops the whole run with :class:`DivergenceError`; "freeze" stops updating
-        that learner only (its state stays at the last good step), records the step and the
-        diagnostic in the state and result, and lets the other learners of the batch go on
+        (:meth:`OnlineRegulator.run` only, for a :class:`~adpkit.DiscreteLinearSystem` with the
+        default g, polynomial bases, a :class:`~adpkit.QuadraticCost` and solver "lstsq" or
+        "ridge"): each learner's whole run in one compiled loop, learners in parallel threads;
+        the same operations (ridge: a Cholesky instead of numpy's LU of the same SPD system),
+        so the same numbers to rounding
     """
 
-    alpha_c: float = 1e-6
-    alpha_a: float = 0.1
-    j: int | None = None
+    alpha_c: float = option(1e-6, ge=0.0, lt=1.0)
+    alpha_a: float = option(0.1, gt=0.0)
+    j: int | None = option(None, ge=1)
     solver: Solver = "lstsq"
-    rcond: float = 1e-7
-    ridge: float = 1e-14
+    rcond: float = option(1e-7, gt=0.0)
+    ridge: float = option(1e-14, gt=0.0)
     excitation: Excitation = "reset"
-    reset_every: int = 10
+    reset_every: int = option(10, ge=1)
     reset_low: float = -1.0
     reset_high: float = 1.0
-    noise_std: float = 0.1
-    state_bound: float = 1e6
-    weight_bound: float = 1e8
+    noise_std: float = option(0.1, ge=0.0)
+    state_bound: float = option(1e6, gt=0.0)
+    weight_bound: float = option(1e8, gt=0.0)
     on_divergence: Literal["raise", "freeze"] = "raise"
     backend: Literal["numpy", "numba"] = "numpy"
 
-    def __post_init__(self) -> None:
-        check_option("backend", self.backend, ("numpy", "numba"))
-        check_option("excitation", self.excitation, _EXCITATIONS)
-        check_option("on_divergence", self.on_divergence, ("raise", "freeze"))
-        check_option("solver", self.solver, _SOLVERS)
-        check_positive("alpha_a", self.alpha_a)
-        a = float(self.alpha_c)
-        if not np.isfinite(a) or not 0.0 <= a < 1.0:
-            raise InvalidParameterError(f"alpha_c must lie in [0, 1), got {self.alpha_c!r}")
-        check_positive("rcond", self.rcond)
-        check_positive("ridge", self.ridge)
-        check_positive("noise_std", self.noise_std, allow_zero=True)
-        check_positive("state_bound", self.state_bound)
-        check_positive("weight_bound", self.weight_bound)
-        if int(self.reset_every) < 1:
-            raise InvalidParameterError(f"reset_every must be >= 1, got {self.reset_every}")
+    def _validate(self) -> None:
         if not self.reset_low < self.reset_high:
             raise InvalidParameterError(
-                f"need reset_low < reset_high, got {self.reset_low} and {self.reset_high}"
+                "OnlineRegulatorOptions.reset_low must be < reset_high, got reset_low = "
+                f"{self.reset_low!r} and reset_high = {self.reset_high!r}"
             )
-        if self.j is not None and int(self.j) < 1:
-            raise InvalidParameterError(f"j must be >= 1, got {self.j}")
+        if self.backend == "numba" and self.solver == "solve":
+            raise InvalidParameterError(
+                "OnlineRegulatorOptions.backend='numba' supports solver 'lstsq' or 'ridge', "
+                "got solver='solve'; use backend='numpy' for the LU solve"
+            )
 
     @property
     def resets(self) -> bool:
@@ -166,7 +188,38 @@ class OnlineRegulatorOptions:
         return self.excitation in ("noise", "both")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
+class OnlineRegulatorData:
+    """The exogenous inputs of one step, given to :meth:`OnlineRegulator.update`.
+
+    Attributes
+    ----------
+    noise : (..., m) probing noise added to u_k, or None
+    reset : (..., n) state that replaces x_{k+1} after the transition is recorded, or None
+    """
+
+    noise: ArrayLike | None = None
+    reset: ArrayLike | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class StepInfo:
+    """What one :meth:`OnlineRegulator.update` saw (NaN for frozen learners).
+
+    u : (..., m) u_k applied;  r : (...) r_k;  x_next : (..., n) x_{k+1} (before a reset);
+    e_a : (..., m) actor error (30) before the update, None when the actor was not updated;
+    critic_cond : (...) condition number of X_k^T (solver "lstsq"; None otherwise or when the
+    critic was not updated)
+    """
+
+    u: FloatArray
+    r: FloatArray
+    x_next: FloatArray
+    e_a: FloatArray | None
+    critic_cond: FloatArray | None = None
+
+
+@dataclass(frozen=True, eq=False)
 class OnlineRegulatorState:
     """The learner state at time k (leading batch axes ``...`` are independent learners).
 
@@ -181,9 +234,10 @@ class OnlineRegulatorState:
     E_c : (..., j) auxiliary error E_{c,k} = Y_{k-1} + W_{c,k}^T X_{k-1} (24)
     n_filled : number of valid columns of X (<= j)
     critic_updates : number of critic updates (26) done so far
-    diverged : (...) bool, learners frozen by ``on_divergence="freeze"`` (None: all healthy)
+    diverged : (...) bool, learners frozen by ``on_divergence="freeze"``
     diverged_step : (...) int, the step k at which each learner diverged (-1: it did not)
     diagnostics : one message per diverged learner, in the order they diverged
+    last : what the step that produced this state saw (None at k = 0)
     """
 
     k: int
@@ -195,55 +249,136 @@ class OnlineRegulatorState:
     E_c: FloatArray
     n_filled: int
     critic_updates: int
-    diverged: np.ndarray | None = None
-    diverged_step: np.ndarray | None = None
+    diverged: np.ndarray
+    diverged_step: np.ndarray
     diagnostics: tuple[str, ...] = ()
+    last: StepInfo | None = None
 
 
-@dataclass(frozen=True)
-class StepInfo:
-    """What one :meth:`OnlineRegulator.update` saw: u_k applied, r_k, x_{k+1} (before a reset)."""
+@dataclass(frozen=True, eq=False)
+class OnlineRegulatorResult(Solution):
+    """A run of :meth:`OnlineRegulator.run` (an :class:`adpkit.Solution`).
 
-    u: FloatArray
-    r: FloatArray
-    x_next: FloatArray
-    e_a: FloatArray | None
+    ``n_iter`` is the number of steps done. ``status`` is SUCCESS, or DIVERGED when the run
+    stopped on a divergence (``on_divergence="raise"``) or every learner of the batch diverged
+    (``"freeze"``); a batch in which only some learners were frozen is SUCCESS, its message
+    says how many.
 
-
-@dataclass(frozen=True)
-class OnlineRegulatorResult:
-    """A run of :meth:`OnlineRegulator.run`.
+    Batches: ``policy`` and ``value`` apply each learner's weights with numpy broadcasting
+    between the leading axes of ``x`` and the batch axes of the weights: for B learners,
+    ``x`` (B, n) gives learner b's control at x[b] (so ``simulate(system, result.policy,
+    x0_batch, ...)`` runs every learner's closed loop from its own initial state), a single
+    ``x`` (n,) gives every learner's control at x, (B, m). :meth:`learner` extracts one learner
+    as a result of its own (``to_casadi`` needs one).
 
     Attributes
     ----------
     W_c, W_A : final weights, (..., L) and (..., La, m)
+    critic_basis, actor_basis : phi and sigma
+    final_state : the learner state after the last step
     states : (T+1, ..., n) the state sequence actually visited (after resets), or None
     inputs : (T, ..., m) applied inputs, or None
     W_c_hist : (T+1, ..., L) critic weights, or None
     W_A_hist : (T+1, ..., La, m) actor weights, or None
-    final_state : the learner state after the last step
-    diverged : (...) bool, the learners frozen after a divergence (``on_divergence="freeze"``;
-        all False otherwise). A frozen learner's weights and state stay at its last good step
-        and its recorded inputs are NaN from its divergence step on (it applies none).
+    diverged : (...) bool, the learners that diverged. With "freeze" a frozen learner's
+        weights and state stay at its last good step and its recorded inputs are NaN from its
+        divergence step on (it applies none); with "raise" the whole batch stops at the step
+        before.
     diverged_step : (...) int, the step at which each learner diverged, -1 if it did not
     diagnostics : one message per diverged learner (index, step, what crossed which bound)
+    options : the options of the run
+
+    ``stats``: ``frozen`` (bool mask, as ``diverged``), ``diverged_step``, ``n_learners``,
+    ``n_frozen``, ``n_steps`` (asked for), ``critic_updates``, ``final_weight_change`` (per
+    learner, max |W(T) - W(T-1)| over W_c and W_A; 0 for a frozen learner),
+    ``critic_cond_min`` / ``critic_cond_max`` (per learner, extreme condition numbers of X_k^T
+    over the critic updates; solver "lstsq" only, NaN before the first update) and
+    ``wall_time_s``.
     """
 
     W_c: FloatArray
     W_A: FloatArray
-    states: FloatArray | None
-    inputs: FloatArray | None
-    W_c_hist: FloatArray | None
-    W_A_hist: FloatArray | None
+    critic_basis: Basis
+    actor_basis: Basis
     final_state: OnlineRegulatorState
-    diverged: np.ndarray | None = None
-    diverged_step: np.ndarray | None = None
+    states: FloatArray | None = None
+    inputs: FloatArray | None = None
+    W_c_hist: FloatArray | None = None
+    W_A_hist: FloatArray | None = None
+    diverged: np.ndarray = field(default_factory=lambda: np.zeros((), bool))
+    diverged_step: np.ndarray = field(default_factory=lambda: np.full((), -1))
     diagnostics: tuple[str, ...] = ()
+    options: OnlineRegulatorOptions = field(default_factory=OnlineRegulatorOptions)
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        """The learners' batch axes (``()`` for a single learner)."""
+        return tuple(self.W_c.shape[:-1])
 
     @property
     def n_diverged(self) -> int:
-        """How many learners of the batch diverged (and were frozen)."""
-        return 0 if self.diverged is None else int(np.count_nonzero(self.diverged))
+        """How many learners of the batch diverged."""
+        return int(np.count_nonzero(self.diverged))
+
+    def policy(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """u = W_A^T sigma(x) (29) with the final actor weights; x (..., n) -> (..., m).
+
+        ``t`` is ignored (time-invariant). For a batch see the class docstring (broadcasting).
+        """
+        return np.einsum("...l,...lm->...m", self.actor_basis(x), self.W_A)
+
+    def value(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """J^(x) = W_c^T phi(x) (21) with the final critic weights; x (..., n) -> (...)."""
+        return np.einsum("...l,...l->...", self.critic_basis(x), self.W_c)
+
+    def learner(self, index: int | tuple[int, ...]) -> OnlineRegulatorResult:
+        """Learner ``index`` of the batch as a result of its own.
+
+        Its status is DIVERGED with its diagnostic when it diverged, the batch's when the batch
+        stopped early for another learner (``on_divergence="raise"``), SUCCESS otherwise.
+        """
+        batch = self.batch_shape
+        idx = (int(index),) if isinstance(index, int | np.integer) else tuple(
+            int(i) for i in index)
+        if len(idx) != len(batch) or not all(-s <= i < s for i, s in zip(idx, batch,
+                                                                        strict=True)):
+            raise InvalidParameterError(
+                f"index must address one learner of the batch of shape {batch}, got {index!r}")
+        idx = tuple(i % s for i, s in zip(idx, batch, strict=True))
+
+        def take(a: Any, lead: int = 0) -> Any:
+            return None if a is None else np.array(a[(slice(None),) * lead + idx])
+
+        fs = self.final_state
+        last = fs.last
+        if last is not None:
+            last = StepInfo(take(last.u), take(last.r), take(last.x_next), take(last.e_a),
+                            take(last.critic_cond))
+        diverged = bool(self.diverged[idx])
+        name = f"learner {idx}"
+        diagnostics = tuple(d for d in self.diagnostics if d.startswith(name + " "))
+        state = OnlineRegulatorState(
+            fs.k, take(fs.x), take(fs.W_c), take(fs.W_A), take(fs.X), take(fs.Y), take(fs.E_c),
+            fs.n_filled, fs.critic_updates, take(fs.diverged), take(fs.diverged_step),
+            diagnostics, last)
+        stats = {k: (take(v) if isinstance(v, np.ndarray) and v.shape[:len(batch)] == batch
+                     and v.ndim >= len(batch) else v) for k, v in self.stats.items()}
+        stats["n_learners"], stats["n_frozen"] = 1, int(diverged)
+        if diverged:
+            status, message = Status.DIVERGED, "; ".join(diagnostics) or self.message
+        elif self.status is Status.SUCCESS:
+            status, message = Status.SUCCESS, (
+                f"{name} of the batch: {self.n_iter} online steps, did not diverge")
+        else:
+            status, message = self.status, f"{name} of the batch: {self.message}"
+        return OnlineRegulatorResult(
+            status=status, message=message, n_iter=self.n_iter, stats=stats,
+            W_c=take(self.W_c), W_A=take(self.W_A), critic_basis=self.critic_basis,
+            actor_basis=self.actor_basis, final_state=state, states=take(self.states, 1),
+            inputs=take(self.inputs, 1), W_c_hist=take(self.W_c_hist, 1),
+            W_A_hist=take(self.W_A_hist, 1), diverged=take(self.diverged),
+            diverged_step=take(self.diverged_step), diagnostics=diagnostics,
+            options=self.options)
 
     def require_history(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """(states, inputs, W_c_hist, W_A_hist); raises InvalidParameterError if not recorded."""
@@ -254,6 +389,42 @@ class OnlineRegulatorResult:
             )
         return self.states, self.inputs, self.W_c_hist, self.W_A_hist
 
+    def _casadi_n_states(self) -> int:
+        if self.batch_shape:
+            raise NotAvailableError(
+                f"this result holds a batch of learners {self.batch_shape}; export one with "
+                "result.learner(index).to_casadi()")
+        return int(self.actor_basis.n_inputs)
+
+    def _casadi_policy(self, x: Any, t: Any) -> Any:
+        from adpkit._casadi import require_casadi
+
+        ca = require_casadi()
+        return ca.DM(self.W_A).T @ self.actor_basis.casadi(x)
+
+
+class _Step(NamedTuple):
+    """Internal: the outputs of (23)-(31) for the learners given to ``_advance``."""
+
+    x_new: FloatArray
+    W_c: FloatArray
+    W_A: FloatArray
+    X: FloatArray
+    Y: FloatArray
+    E_c: FloatArray
+    info: StepInfo
+    updated: bool
+    failed: np.ndarray  # critic solve failed (singular or non-finite X_k^T), per learner
+
+
+class _LearnerDivergence(DivergenceError):
+    """Internal: a DivergenceError of :meth:`OnlineRegulator.update` ("raise") that also
+    carries the per-learner mask of the learners that diverged."""
+
+    def __init__(self, message: str, bad: np.ndarray) -> None:
+        super().__init__(message)
+        self.bad = bad
+
 
 class OnlineRegulator:
     """Dierks-Jagannathan online regulator: critic (23)-(27) and actor (28)-(31).
@@ -261,11 +432,14 @@ class OnlineRegulator:
     Parameters
     ----------
     system : the DT plant (only sampled: x_{k+1} = system.step(x_k, u_k))
-    cost : quadratic running cost r = x^T Q x + u^T R u
+    cost : running cost r = x^T Q x + W(u): a :class:`~adpkit.QuadraticCost` or a
+        :class:`~adpkit.costs.TanhSaturatedCost` (numpy backend); its ``greedy_control`` gives
+        the actor's target (30)
     critic_basis : phi, L features (S0-06: PolynomialBasis.even(2, 6), L = 15)
     actor_basis : sigma, La features (S0-06: PolynomialBasis.odd(2, 5), La = 12)
     g : the input matrix the learner uses, callable (..., n) -> (..., n, m); default system.g
-    options : :class:`OnlineRegulatorOptions`
+    options : :class:`OnlineRegulatorOptions`; or its fields as keywords (``**option_keywords``,
+        applied on top of ``options``)
 
     Examples
     --------
@@ -275,24 +449,29 @@ class OnlineRegulator:
     >>> reg = OnlineRegulator(online_example1(), QuadraticCost(np.eye(2), 1.0),
     ...                       PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5))
     >>> st = reg.init([0.5, -0.5], W_A0=np.r_[0.5, 1.4, np.zeros(10)][:, None])
-    >>> st = reg.update(st)[0]
-    >>> st.k
+    >>> reg.update(st).k
     1
     """
 
     def __init__(
         self,
         system: DiscreteTimeSystem,
-        cost: QuadraticCost,
+        cost: StateQuadraticCost,
         critic_basis: Basis,
         actor_basis: Basis,
         *,
         g: GFunction | None = None,
         options: OnlineRegulatorOptions | None = None,
+        **option_keywords: Any,
     ) -> None:
         if not isinstance(system, DiscreteTimeSystem):
             raise InvalidParameterError(
                 f"system must be a DiscreteTimeSystem, got {type(system).__name__}"
+            )
+        if not isinstance(cost, StateQuadraticCost):
+            raise InvalidParameterError(
+                "cost must be a QuadraticCost or TanhSaturatedCost (a StateQuadraticCost with "
+                f"greedy_control), got {type(cost).__name__}"
             )
         n, m = system.n_states, system.n_inputs
         if cost.n_states != n or cost.n_inputs != m:
@@ -301,24 +480,31 @@ class OnlineRegulator:
                 f"R {cost.R.shape}"
             )
         for name, basis in (("critic_basis", critic_basis), ("actor_basis", actor_basis)):
+            if not isinstance(basis, Basis):
+                raise InvalidParameterError(
+                    f"{name} must be an adpkit Basis, got {type(basis).__name__}")
             if basis.n_inputs != n:
                 raise ShapeError(f"{name} must take {n} inputs, got {basis.n_inputs}")
+        if g is not None and not callable(g):
+            raise InvalidParameterError(f"g must be a callable x -> g(x), got {type(g).__name__}")
         self.system, self.cost = system, cost
         self.phi, self.sigma = critic_basis, actor_basis
         self.g = system.g if g is None else g
         self._default_g = g is None
-        self.options = OnlineRegulatorOptions() if options is None else options
+        self.options = resolve_options(OnlineRegulatorOptions, options, option_keywords)
         L = critic_basis.n_features
         j = L if self.options.j is None else int(self.options.j)
         if j < L:
             raise InvalidParameterError(
-                f"j = {j} past values < L = {L} critic features: X_k (L x j) cannot span R^L, "
-                "so update (26) discards the weight components outside span(X_k) and the "
-                "critic-actor pair diverges (seed-spec III note 1); use j >= L (j = L recommended)"
+                f"options.j = {j} past values < L = {L} critic features: X_k (L x j) cannot "
+                "span R^L, so update (26) discards the weight components outside span(X_k) and "
+                "the critic-actor pair diverges (seed-spec III note 1); use j >= L (j = L "
+                "recommended)"
             )
         if j > L and self.options.solver == "solve":
             raise InvalidParameterError(
-                f"solver='solve' needs j == L (square X_k), got j = {j} > L = {L}; use 'lstsq'"
+                f"options.solver='solve' needs j == L (square X_k), got j = {j} > L = {L}; "
+                "use 'lstsq'"
             )
         self.j, self.L = j, L
         self.n, self.m, self.La = n, m, actor_basis.n_features
@@ -367,51 +553,51 @@ class OnlineRegulator:
 
     # ----------------------------------------------------------------- update
     def update(
-        self,
-        state: OnlineRegulatorState,
-        noise: ArrayLike | None = None,
-        reset: ArrayLike | None = None,
-    ) -> tuple[OnlineRegulatorState, StepInfo]:
-        """One time step k -> k+1, a pure function of its arguments.
+        self, state: OnlineRegulatorState, data: OnlineRegulatorData | None = None
+    ) -> OnlineRegulatorState:
+        """One time step k -> k+1, a pure function of its arguments (``state`` is not modified).
 
-        Applies u_k = W_{A,k}^T sigma(x_k) (+ ``noise``, shape (..., m)), samples x_{k+1} from
-        the plant, shifts the buffers (24), updates the critic by (26) and the actor by
-        (30)-(31) at k+1. When ``reset`` (shape (..., n)) is given, the next state is replaced
-        by it after the transition has been recorded.
+        Applies u_k = W_{A,k}^T sigma(x_k) (+ ``data.noise``, shape (..., m)), samples x_{k+1}
+        from the plant, shifts the buffers (24), updates the critic by (26) and the actor by
+        (30)-(31) at k+1. When ``data.reset`` (shape (..., n)) is given, the next state is
+        replaced by it after the transition has been recorded. What the step saw (u_k, r_k,
+        x_{k+1}, e_a) is in the new state's ``last``.
 
         With ``on_divergence="freeze"`` a learner whose x_{k+1} or weights are not finite or
-        exceed the bounds keeps its state of step k, is marked in ``diverged`` (with the step
-        and a diagnostic) and is not updated again; its u, r, x_next in :class:`StepInfo` are
-        NaN from then on. The other learners are unaffected (their numbers are the same as in
-        a run without the diverging one).
+        exceed the bounds, or whose X_k^T is singular (solver "solve"), keeps its state of step
+        k, is marked in ``diverged`` (with the step and a diagnostic) and is not updated again;
+        its entries of ``last`` are NaN from then on. The other learners are unaffected (their
+        numbers are the same as in a run without the diverging one).
 
         Raises
         ------
         DivergenceError
-            (``on_divergence="raise"``) when x_{k+1} or a weight is not finite or exceeds the
-            bounds of the options.
+            (``on_divergence="raise"``) when x_{k+1} or a weight of some learner is not finite
+            or exceeds the bounds of the options, or X_k^T is singular (solver "solve").
         """
+        data = OnlineRegulatorData() if data is None else data
+        if not isinstance(data, OnlineRegulatorData):
+            raise InvalidParameterError(
+                f"data must be an OnlineRegulatorData or None, got {type(data).__name__}")
         if self.options.on_divergence == "freeze":
-            return self._update_freeze(state, noise, reset)
-        x_new, W_c, W_A, X, Y, E_c, u, r, x_next, e_a, updated = self._advance(
-            state.k, state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c,
-            state.n_filled, noise, reset, check=True)
-        new = dataclasses.replace(
-            state, k=state.k + 1, x=x_new, W_c=W_c, W_A=W_A, X=X, Y=Y, E_c=E_c,
-            n_filled=min(state.n_filled + 1, self.j),
-            critic_updates=state.critic_updates + int(updated))
-        return new, StepInfo(u, r, x_next, e_a)
+            return self._update_freeze(state, data.noise, data.reset)
+        s = self._advance(state.k, state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c,
+                          state.n_filled, data.noise, data.reset, check=True)
+        return OnlineRegulatorState(
+            state.k + 1, s.x_new, s.W_c, s.W_A, s.X, s.Y, s.E_c,
+            min(state.n_filled + 1, self.j), state.critic_updates + int(s.updated),
+            state.diverged, state.diverged_step, state.diagnostics, s.info)
 
     def _advance(
         self, k: int, x: FloatArray, W_c: FloatArray, W_A: FloatArray, Xb: FloatArray,
         Yb: FloatArray, E_c: FloatArray, n_filled: int, noise: ArrayLike | None,
         reset: ArrayLike | None, *, check: bool,
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray,
-               FloatArray, FloatArray, FloatArray, FloatArray | None, bool]:
+    ) -> _Step:
         """(23)-(31) for the learners given; ``check`` raises on divergence, otherwise the
         caller inspects the outputs (rows with a bad x_{k+1} get dphi = 0 so the solve of the
         others stays finite)."""
         opt = self.options
+        nb = x.ndim - 1
         sig = self.sigma(x)  # sigma(x_k), (..., La)
         u = np.einsum("...l,...lm->...m", sig, W_A)
         if noise is not None:
@@ -420,44 +606,54 @@ class OnlineRegulator:
         r = self.cost.stage(x, u)  # r_k
         dphi = self.phi(x_next) - self.phi(x)  # dphi_k
         if check:
-            self._check(k + 1, x_next, "state", opt.state_bound)
+            self._check(k + 1, x_next, nb, "state", opt.state_bound)
         else:
-            bad_x = _bad_rows(x_next, x.ndim - 1, opt.state_bound)
+            bad_x = _bad_rows(x_next, nb, opt.state_bound)
             if bad_x.any():
                 dphi = np.where(bad_x[..., None], 0.0, dphi)
         # (24): Y_k, X_k with the newest transition in column 0
         X = np.concatenate([dphi[..., :, None], Xb[..., :, :-1]], axis=-1)
         Y = np.concatenate([r[..., None], Yb[..., :-1]], axis=-1)
-        e_a = None
+        e_a = cond = None
+        failed = np.zeros(x.shape[:-1], dtype=bool)
         updated = min(n_filled + 1, self.j) == self.j
         if updated:
-            W_c = critic_update(X, Y, E_c, opt.alpha_c, solver=opt.solver, rcond=opt.rcond,
-                                ridge=opt.ridge)
+            W_c, failed, cond = _critic_solve(X, Y, E_c, opt.alpha_c, opt.solver, opt.rcond,
+                                              opt.ridge)
+            if check and failed.any():
+                raise _LearnerDivergence(
+                    f"online regulator diverged at step {k + 1}: X_k^T is singular or not "
+                    f"finite in update (26) for learner(s) {_indices(failed)} (solver="
+                    f"{opt.solver!r}); use solver='lstsq', more excitation or "
+                    "on_divergence='freeze'", failed)
             W_A, e_a = self.actor_update(W_A, x, x_next, W_c, sig=sig)
             if check:
-                self._check(k + 1, W_c, "critic weights", opt.weight_bound)
-                self._check(k + 1, W_A, "actor weights", opt.weight_bound)
+                self._check(k + 1, W_c, nb, "critic weights", opt.weight_bound)
+                self._check(k + 1, W_A, nb, "actor weights", opt.weight_bound)
         E_c = Y + np.einsum("...l,...lj->...j", W_c, X)  # E_{c,k+1} (25)
         x_new = x_next if reset is None else np.broadcast_to(
             np.asarray(reset, dtype=float), x_next.shape).copy()
-        return x_new, W_c, W_A, X, Y, E_c, u, r, x_next, e_a, updated
+        return _Step(x_new, W_c, W_A, X, Y, E_c, StepInfo(u, r, x_next, e_a, cond), updated,
+                     failed)
 
     def _update_freeze(
         self, state: OnlineRegulatorState, noise: ArrayLike | None, reset: ArrayLike | None,
-    ) -> tuple[OnlineRegulatorState, StepInfo]:
+    ) -> OnlineRegulatorState:
         """:meth:`update` with ``on_divergence="freeze"``: only the healthy learners step."""
         opt = self.options
         batch = state.x.shape[:-1]
         B = int(np.prod(batch)) if batch else 1
-        div = (np.zeros(B, bool) if state.diverged is None
-               else np.asarray(state.diverged, bool).reshape(B).copy())
-        step = (np.full(B, -1) if state.diverged_step is None
-                else np.asarray(state.diverged_step).reshape(B).copy())
+        div = np.asarray(state.diverged, bool).reshape(B).copy()
+        step = np.asarray(state.diverged_step).reshape(B).copy()
         act = np.flatnonzero(~div)
+        n_filled = min(state.n_filled + 1, self.j)
         if act.size == 0:  # every learner is frozen: nothing moves
             nan = np.full(batch + (self.m,), np.nan)
-            return dataclasses.replace(state, k=state.k + 1), StepInfo(
-                nan, np.full(batch, np.nan), np.full(batch + (self.n,), np.nan), None)
+            return OnlineRegulatorState(
+                state.k + 1, state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c,
+                n_filled, state.critic_updates, state.diverged, state.diverged_step,
+                state.diagnostics,
+                StepInfo(nan, np.full(batch, np.nan), np.full(batch + (self.n,), np.nan), None))
 
         def flat(a: FloatArray) -> FloatArray:
             return np.asarray(a, dtype=float).reshape((B,) + a.shape[len(batch):])
@@ -470,35 +666,42 @@ class OnlineRegulator:
         old = [flat(a) for a in (state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c)]
         x_a, W_c_a, W_A_a, X_a, Y_a, E_c_a = (a[act] for a in old)
         with np.errstate(over="ignore", invalid="ignore"):
-            x_new, W_c, W_A, X, Y, E_c, u, r, x_next, e_a, updated = self._advance(
-                state.k, x_a, W_c_a, W_A_a, X_a, Y_a, E_c_a, state.n_filled, ext(noise, self.m),
-                ext(reset, self.n), check=False)
-            bad_x = _bad_rows(x_next, 1, opt.state_bound)
-            bad_w = (_bad_rows(W_c, 1, opt.weight_bound) | _bad_rows(W_A, 1, opt.weight_bound)
-                     if updated else np.zeros_like(bad_x))
-        bad = bad_x | bad_w
+            s = self._advance(state.k, x_a, W_c_a, W_A_a, X_a, Y_a, E_c_a, state.n_filled,
+                              ext(noise, self.m), ext(reset, self.n), check=False)
+            bad_x = _bad_rows(s.info.x_next, 1, opt.state_bound)
+            bad_c = _bad_rows(s.W_c, 1, opt.weight_bound) if s.updated else np.zeros_like(bad_x)
+            bad_a = _bad_rows(s.W_A, 1, opt.weight_bound) if s.updated else np.zeros_like(bad_x)
+        bad = bad_x | bad_c | bad_a | s.failed
         good = act[~bad]
         new = [a.copy() for a in old]
-        for full, part in zip(new, (x_new, W_c, W_A, X, Y, E_c), strict=True):
+        for full, part in zip(new, (s.x_new, s.W_c, s.W_A, s.X, s.Y, s.E_c), strict=True):
             full[good] = part[~bad]
         diagnostics = list(state.diagnostics)
         for i in np.flatnonzero(bad):
             b = int(act[i])
-            what, arr, bound = (("state", x_next, opt.state_bound) if bad_x[i] else
-                                ("critic weights", W_c, opt.weight_bound)
-                                if _bad_rows(W_c[i:i + 1], 1, opt.weight_bound)[0]
-                                else ("actor weights", W_A, opt.weight_bound))
-            with np.errstate(invalid="ignore"):
-                big = float(np.max(np.abs(arr[i])))
-            idx = np.unravel_index(b, batch) if batch else ()
-            diagnostics.append(
-                f"learner {tuple(int(v) for v in idx)} diverged at step {state.k + 1}: max "
-                f"|{what}| = {big:.3g} exceeds {bound:g} (or is not finite); frozen at step "
-                f"{state.k}")
+            idx = tuple(int(v) for v in np.unravel_index(b, batch)) if batch else ()
+            if bad_x[i]:
+                what, arr, bound = "state", s.info.x_next, opt.state_bound
+            elif s.failed[i]:
+                what, arr, bound = "", None, 0.0
+            elif bad_c[i]:
+                what, arr, bound = "critic weights", s.W_c, opt.weight_bound
+            else:
+                what, arr, bound = "actor weights", s.W_A, opt.weight_bound
+            if arr is None:
+                reason = (f"X_k^T is singular or not finite in update (26) (solver="
+                          f"{opt.solver!r})")
+            else:
+                with np.errstate(invalid="ignore"):
+                    big = float(np.max(np.abs(arr[i])))
+                reason = f"max |{what}| = {big:.3g} exceeds {bound:g} (or is not finite)"
+            diagnostics.append(f"learner {idx} diverged at step {state.k + 1}: {reason}; "
+                               f"frozen at step {state.k}")
             div[b], step[b] = True, state.k + 1
         info: list[FloatArray | None] = []
-        for out_part, dim in ((u, (self.m,)), (r, ()), (x_next, (self.n,)),
-                              (e_a, (self.m,))):
+        out_parts = (s.info.u, s.info.r, s.info.x_next, s.info.e_a, s.info.critic_cond)
+        for out_part, dim in zip(out_parts, ((self.m,), (), (self.n,), (self.m,), ()),
+                                 strict=True):
             if out_part is None:
                 info.append(None)
                 continue
@@ -506,23 +709,20 @@ class OnlineRegulator:
             full[good] = out_part[~bad]
             info.append(full.reshape(batch + dim))
         shape = [a.shape for a in (state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c)]
-        xs, Wcs, WAs, Xs, Ys, Es = (a.reshape(s) for a, s in zip(new, shape, strict=True))
-        out = dataclasses.replace(
-            state, k=state.k + 1, x=xs, W_c=Wcs, W_A=WAs, X=Xs, Y=Ys, E_c=Es,
-            n_filled=min(state.n_filled + 1, self.j),
-            critic_updates=state.critic_updates + int(updated),
-            diverged=div.reshape(batch), diverged_step=step.reshape(batch),
-            diagnostics=tuple(diagnostics))
-        return out, StepInfo(info[0], info[1], info[2], info[3])  # type: ignore[arg-type]
+        xs, Wcs, WAs, Xs, Ys, Es = (a.reshape(sh) for a, sh in zip(new, shape, strict=True))
+        return OnlineRegulatorState(
+            state.k + 1, xs, Wcs, WAs, Xs, Ys, Es, n_filled,
+            state.critic_updates + int(s.updated), div.reshape(batch), step.reshape(batch),
+            tuple(diagnostics),
+            StepInfo(info[0], info[1], info[2], info[3], info[4]))  # type: ignore[arg-type]
 
     def actor_error(
         self, W_A: FloatArray, x: FloatArray, x_next: FloatArray, W_c: FloatArray,
         sig: FloatArray | None = None,
     ) -> FloatArray:
-        """Actor error (30), (..., m).
-
-        e_{a,k} = W_A^T sigma(x_k) + 1/2 R^{-1} g^T(x_k) grad phi^T(x_{k+1}) W_c.
-        """
+        """Actor error (30), (..., m): e_{a,k} = W_A^T sigma(x_k) - u*, u* the cost's greedy
+        control with g(x_k) and dJ/dx = grad phi^T(x_{k+1}) W_c (for a quadratic cost,
+        u* = -1/2 R^{-1} g^T(x_k) grad phi^T(x_{k+1}) W_c)."""
         sig = self.sigma(x) if sig is None else sig
         dV = np.einsum("...ln,...l->...n", self.phi.jacobian(x_next), W_c)
         u_hat = np.einsum("...l,...lm->...m", sig, W_A)
@@ -542,28 +742,33 @@ class OnlineRegulator:
         return W_A - self.options.alpha_a * sig[..., :, None] * e_a[..., None, :] / norm, e_a
 
     @staticmethod
-    def _check(k: int, arr: FloatArray, what: str, bound: float) -> None:
-        big = float(np.max(np.abs(arr))) if arr.size else 0.0
-        if not np.isfinite(big) or big > bound:
-            raise DivergenceError(
+    def _check(k: int, arr: FloatArray, n_batch: int, what: str, bound: float) -> None:
+        bad = _bad_rows(arr, n_batch, bound)
+        if bad.any():
+            with np.errstate(invalid="ignore"):
+                big = float(np.max(np.abs(arr))) if arr.size else 0.0
+            who = f" (learner(s) {_indices(bad)})" if n_batch else ""
+            raise _LearnerDivergence(
                 f"online regulator diverged at step {k}: max |{what}| = {big:.3g} exceeds "
-                f"{bound:g} (or is not finite); check that the initial actor is stabilizing, "
-                "j >= L and the excitation (seed-spec III notes 1-2), or lower alpha_a"
-            )
+                f"{bound:g} (or is not finite){who}; check that the initial actor is "
+                "stabilizing, j >= L and the excitation (seed-spec III notes 1-2), or lower "
+                "alpha_a", bad)
 
     # -------------------------------------------------------------------- run
     def draw_excitation(
-        self, n_steps: int, rng: np.random.Generator
+        self, n_steps: int, rng: RNG
     ) -> tuple[FloatArray | None, FloatArray | None]:
         """Probing noise (n_steps, m) and reset states (n_steps // reset_every, n) of ONE learner.
 
         Noise is drawn first, then the resets, so a learner's excitation depends only on its
-        own generator (the batched run draws each learner's from its own ``rng``).
+        own generator (the batched run draws each learner's from its own ``rng``). ``rng`` is
+        a Generator or an int seed.
         """
         opt = self.options
-        noise = rng.normal(0.0, opt.noise_std, size=(n_steps, self.m)) if opt.noisy else None
+        gen = as_generator(rng)
+        noise = gen.normal(0.0, opt.noise_std, size=(n_steps, self.m)) if opt.noisy else None
         resets = (
-            rng.uniform(opt.reset_low, opt.reset_high, size=(n_steps // opt.reset_every, self.n))
+            gen.uniform(opt.reset_low, opt.reset_high, size=(n_steps // opt.reset_every, self.n))
             if opt.resets else None
         )
         return noise, resets
@@ -572,27 +777,38 @@ class OnlineRegulator:
         self,
         x0: ArrayLike,
         n_steps: int,
-        rng: np.random.Generator | Sequence[np.random.Generator],
+        rng: RNG | Sequence[RNG],
         *,
         W_c0: ArrayLike | None = None,
         W_A0: ArrayLike | None = None,
         record: bool = True,
+        throw: bool = True,
     ) -> OnlineRegulatorResult:
         """Run ``n_steps`` online steps from ``x0`` ((n,) or (B, n) for B learners).
 
-        ``rng`` is one generator, or one per learner (a sequence of B generators): learner b
-        then sees exactly the excitation a single run with ``rng[b]`` sees. With a single
-        generator and a batch, the learners' excitations are drawn from it one after another.
-        Resets happen after steps k with (k + 1) % reset_every == 0.
+        ``rng`` (a Generator or an int seed) draws the excitation; or one per learner (a
+        sequence of B of them): learner b then sees exactly the excitation a single run with
+        ``rng[b]`` sees. With a single generator and a batch, the learners' excitations are
+        drawn from it one after another. Resets happen after steps k with
+        (k + 1) % reset_every == 0. ``record`` keeps the state, input and weight histories.
+
+        Returns an :class:`OnlineRegulatorResult`. A divergence (``on_divergence="raise"``,
+        or every learner with ``"freeze"``) gives status DIVERGED: with ``throw=True`` (the
+        default) :class:`DivergenceError` is raised, with ``throw=False`` the result is
+        returned (numpy backend with "raise": the batch as it was at the step before the
+        divergence; numba backend: every learner frozen at its own last good step, since the
+        compiled loop does not stop the batch).
         """
+        if isinstance(n_steps, bool) or not isinstance(n_steps, int | np.integer) \
+                or int(n_steps) < 0:
+            raise InvalidParameterError(f"n_steps must be an integer >= 0, got {n_steps!r}")
         T = int(n_steps)
-        if T < 0:
-            raise InvalidParameterError(f"n_steps must be >= 0, got {n_steps}")
         state = self.init(x0, W_c0, W_A0)
         batch = state.x.shape[:-1]
         noise, resets = self._batch_excitation(T, rng, batch)
+        t0 = time.perf_counter()
         if self.options.backend == "numba":
-            return self._run_numba(state, T, noise, resets, record)
+            return finish(self._run_numba(state, T, noise, resets, record, t0), throw)
         Xs = np.empty((T + 1,) + state.x.shape) if record else None
         Us = np.empty((T,) + batch + (self.m,)) if record else None
         Wc = np.empty((T + 1,) + state.W_c.shape) if record else None
@@ -600,37 +816,109 @@ class OnlineRegulator:
         if record:
             Xs[0], Wc[0], WA[0] = state.x, state.W_c, state.W_A  # type: ignore[index]
         every = self.options.reset_every
+        cmin = cmax = np.full(batch, np.nan)
+        prev, failure, done = state, None, 0
         for k in progress(range(T), total=T, desc="online regulator"):
             rs = resets[(k + 1) // every - 1] if resets is not None and (k + 1) % every == 0 \
                 else None
-            state, info = self.update(state, None if noise is None else noise[k], rs)
+            try:
+                new = self.update(state, OnlineRegulatorData(
+                    None if noise is None else noise[k], rs))
+            except _LearnerDivergence as exc:
+                failure = exc
+                break
+            prev, state, done = state, new, k + 1
+            info = state.last
+            if info is not None and info.critic_cond is not None:
+                cmin, cmax = np.fmin(cmin, info.critic_cond), np.fmax(cmax, info.critic_cond)
             if record:
-                Xs[k + 1], Us[k] = state.x, info.u  # type: ignore[index]
+                Xs[k + 1], Us[k] = state.x, info.u  # type: ignore[index,union-attr]
                 Wc[k + 1], WA[k + 1] = state.W_c, state.W_A  # type: ignore[index]
-        return OnlineRegulatorResult(state.W_c, state.W_A, Xs, Us, Wc, WA, state,
-                                     state.diverged, state.diverged_step, state.diagnostics)
+        dw = np.maximum(_max_abs_rows(state.W_c - prev.W_c, len(batch)),
+                        _max_abs_rows(state.W_A - prev.W_A, len(batch)))
+        diverged, diverged_step, diagnostics = state.diverged, state.diverged_step, \
+            state.diagnostics
+        message = None
+        if failure is not None:
+            diverged = np.asarray(failure.bad, bool).reshape(batch)
+            diverged_step = np.where(diverged, done + 1, -1)
+            message = str(failure)
+            diagnostics = tuple(
+                f"learner {idx} diverged at step {done + 1} (on_divergence='raise': the run "
+                f"stopped at step {done}): {message}" for idx in _index_list(diverged))
+            if record:
+                Xs, Us = Xs[:done + 1], Us[:done]  # type: ignore[index]
+                Wc, WA = Wc[:done + 1], WA[:done + 1]  # type: ignore[index]
+        final = OnlineRegulatorState(
+            state.k, state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c,
+            state.n_filled, state.critic_updates, diverged, diverged_step, diagnostics,
+            state.last)
+        cond = (cmin, cmax) if self.options.solver == "lstsq" else None
+        return finish(self._result(final, T, done, (Xs, Us, Wc, WA), dw, cond, message,
+                                   time.perf_counter() - t0), throw)
+
+    def _result(
+        self, final: OnlineRegulatorState, T: int, done: int,
+        hist: tuple[FloatArray | None, ...], dw: FloatArray,
+        cond: tuple[FloatArray, FloatArray] | None, failure: str | None, wall: float,
+    ) -> OnlineRegulatorResult:
+        """The result of a run: status, message and stats from the final state."""
+        batch = final.x.shape[:-1]
+        B = int(np.prod(batch)) if batch else 1
+        n_bad = int(np.count_nonzero(final.diverged))
+        if failure is not None:
+            status, message = Status.DIVERGED, failure
+        elif n_bad == B:
+            status = Status.DIVERGED
+            message = (f"every learner of the batch ({B}) diverged (on_divergence='freeze'): "
+                       + "; ".join(final.diagnostics))
+        else:
+            status = Status.SUCCESS
+            message = f"{done} online steps (eqs. 23-31) of {B} learner(s); " + (
+                "none diverged" if n_bad == 0 else
+                f"{n_bad} diverged and were frozen (on_divergence='freeze'; stats['frozen'], "
+                f"diagnostics): {final.diagnostics[0]}")
+        stats: dict[str, Any] = {
+            "frozen": np.asarray(final.diverged, bool).copy(),
+            "diverged_step": np.asarray(final.diverged_step).copy(),
+            "n_learners": B, "n_frozen": n_bad, "n_steps": T,
+            "critic_updates": final.critic_updates,
+            "final_weight_change": np.where(final.diverged, 0.0, dw),
+            "wall_time_s": float(wall),
+        }
+        if cond is not None:
+            stats["critic_cond_min"], stats["critic_cond_max"] = cond
+        Xs, Us, Wc, WA = hist
+        return OnlineRegulatorResult(
+            status=status, message=message, n_iter=done, stats=stats, W_c=final.W_c,
+            W_A=final.W_A, critic_basis=self.phi, actor_basis=self.sigma, final_state=final,
+            states=Xs, inputs=Us, W_c_hist=Wc, W_A_hist=WA, diverged=final.diverged,
+            diverged_step=final.diverged_step, diagnostics=final.diagnostics,
+            options=self.options)
 
     def _run_numba(
         self, state: OnlineRegulatorState, T: int, noise: FloatArray | None,
-        resets: FloatArray | None, record: bool,
+        resets: FloatArray | None, record: bool, t0: float,
     ) -> OnlineRegulatorResult:
         """:meth:`run` through the compiled per-learner loop (``backend="numba"``)."""
         from adpkit.bases.polynomial import PolynomialBasis
+        from adpkit.learners import _online_regulator_numba as compiled
         from adpkit.systems.linear import DiscreteLinearSystem
 
         opt = self.options
         system, phi, sigma = self.system, self.phi, self.sigma
         if not (isinstance(system, DiscreteLinearSystem) and self._default_g
                 and isinstance(phi, PolynomialBasis) and isinstance(sigma, PolynomialBasis)
-                and type(self.cost) is QuadraticCost and opt.solver in ("lstsq", "ridge")):
+                and type(self.cost) is QuadraticCost):
             raise InvalidParameterError(
                 "backend='numba' supports a DiscreteLinearSystem with the default g, "
-                "PolynomialBasis critic and actor, a QuadraticCost and solver 'lstsq' or "
-                "'ridge'; got "
+                "PolynomialBasis critic and actor and a QuadraticCost (the tanh-saturated "
+                "cost needs backend='numpy'); got "
                 f"{type(self.system).__name__}, {type(self.phi).__name__}, "
-                f"{type(self.sigma).__name__}, {type(self.cost).__name__}, solver="
-                f"{opt.solver!r}, default g: {self._default_g}; use backend='numpy'")
-        kernel = _numba_kernel()
+                f"{type(self.sigma).__name__}, {type(self.cost).__name__}, default g: "
+                f"{self._default_g}; use backend='numpy'")
+        if compiled.kernel is None:
+            raise missing_dependency("numba", "fast")
         batch = state.x.shape[:-1]
         B = int(np.prod(batch)) if batch else 1
         n, m, L, La, j = self.n, self.m, self.L, self.La, self.j
@@ -647,24 +935,30 @@ class OnlineRegulator:
         Xf, Yf, Ef = np.empty((B, L, j)), np.empty((B, j)), np.empty((B, j))
         step, what, val = np.full(B, -1), np.zeros(B, np.int64), np.zeros(B)
         filled = np.zeros(B, np.int64)
-        R = np.asarray(self.cost.R, float)
-        kernel(np.asarray(system.A, float), np.asarray(system.B, float),
-               np.asarray(self.cost.Q, float), R, np.linalg.inv(R),
-               phi.exponents, sigma.exponents,
-               state.x.reshape(B, n).copy(), state.W_c.reshape(B, L).copy(),
-               state.W_A.reshape(B, La, m).copy(), nz, rs, int(opt.reset_every),
-               float(opt.alpha_c), float(opt.alpha_a), float(opt.rcond),
-               opt.solver == "ridge", float(opt.ridge), float(opt.state_bound),
-               float(opt.weight_bound), j, T, record,
-               Xs, Us, Wch, WAh, xf, Wcf, WAf, Xf, Yf, Ef, step, what, val, filled)
+        cmin, cmax, dw = np.empty(B), np.empty(B), np.empty(B)
+        Bmat = np.asarray(system.B, float)
+        # the greedy control u* = M dJ/dx of the cost itself (g = B is constant; for the
+        # quadratic cost u* is linear in dJ/dx): M's columns are greedy_control(B, e_i)
+        M = np.ascontiguousarray(
+            self.cost.greedy_control(np.broadcast_to(Bmat, (n, n, m)), np.eye(n)).T)
+        compiled.kernel(
+            np.asarray(system.A, float), Bmat, np.asarray(self.cost.Q, float),
+            np.asarray(self.cost.R, float), M, phi.exponents, sigma.exponents,
+            state.x.reshape(B, n).copy(), state.W_c.reshape(B, L).copy(),
+            state.W_A.reshape(B, La, m).copy(), nz, rs, int(opt.reset_every),
+            float(opt.alpha_c), float(opt.alpha_a), float(opt.rcond),
+            opt.solver == "ridge", float(opt.ridge), float(opt.state_bound),
+            float(opt.weight_bound), j, T, record,
+            Xs, Us, Wch, WAh, xf, Wcf, WAf, Xf, Yf, Ef, step, what, val, filled, cmin, cmax, dw)
         names = {1: ("state", opt.state_bound), 2: ("critic weights", opt.weight_bound),
                  3: ("actor weights", opt.weight_bound)}
         bad = np.flatnonzero(step > 0)
         bad = bad[np.argsort(step[bad], kind="stable")]
+        failure = None
         if bad.size and opt.on_divergence == "raise":
             b0 = int(bad[0])
             what_b, bound = names[int(what[b0])]
-            raise DivergenceError(
+            failure = (
                 f"online regulator diverged at step {int(step[b0])}: max |{what_b}| = "
                 f"{val[b0]:.3g} exceeds {bound:g} (or is not finite); check that the initial "
                 "actor is stabilizing, j >= L and the excitation (seed-spec III notes 1-2), "
@@ -677,34 +971,32 @@ class OnlineRegulator:
                 f"learner {idx} diverged at step {int(step[b])}: max |{what_b}| = "
                 f"{val[b]:.3g} exceeds {bound:g} (or is not finite); frozen at step "
                 f"{int(step[b]) - 1}")
-        n_filled = min(T, j)
         final = OnlineRegulatorState(
             T, xf.reshape(state.x.shape), Wcf.reshape(state.W_c.shape),
             WAf.reshape(state.W_A.shape), Xf.reshape(state.X.shape), Yf.reshape(state.Y.shape),
-            Ef.reshape(state.E_c.shape), n_filled, max(T - j + 1, 0),
+            Ef.reshape(state.E_c.shape), min(T, j), max(T - j + 1, 0),
             (step > 0).reshape(batch), step.reshape(batch), tuple(diagnostics))
-        if not record:
-            return OnlineRegulatorResult(final.W_c, final.W_A, None, None, None, None, final,
-                                         final.diverged, final.diverged_step, final.diagnostics)
-        return OnlineRegulatorResult(
-            final.W_c, final.W_A, Xs.reshape((T + 1,) + state.x.shape),
-            Us.reshape((T,) + batch + (m,)), Wch.reshape((T + 1,) + state.W_c.shape),
-            WAh.reshape((T + 1,) + state.W_A.shape), final, final.diverged,
-            final.diverged_step, final.diagnostics)
+        hist: tuple[FloatArray | None, ...] = (None, None, None, None)
+        if record:
+            hist = (Xs.reshape((T + 1,) + state.x.shape), Us.reshape((T,) + batch + (m,)),
+                    Wch.reshape((T + 1,) + state.W_c.shape),
+                    WAh.reshape((T + 1,) + state.W_A.shape))
+        cond = (cmin.reshape(batch), cmax.reshape(batch)) if opt.solver == "lstsq" else None
+        return self._result(final, T, T, hist, dw.reshape(batch), cond, failure,
+                            time.perf_counter() - t0)
 
     def _batch_excitation(
-        self, T: int, rng: np.random.Generator | Sequence[np.random.Generator],
-        batch: tuple[int, ...],
+        self, T: int, rng: RNG | Sequence[RNG], batch: tuple[int, ...],
     ) -> tuple[FloatArray | None, FloatArray | None]:
         """Excitation arrays with time first: noise (T, ..., m), resets (T // every, ..., n)."""
-        if isinstance(rng, np.random.Generator):
-            B = int(np.prod(batch)) if batch else 1
-            rngs: Sequence[np.random.Generator] = [rng] * B
-        else:
-            rngs = list(rng)
-            B = int(np.prod(batch)) if batch else 1
+        B = int(np.prod(batch)) if batch else 1
+        if isinstance(rng, Sequence) and not isinstance(rng, str | bytes):
+            rngs = [as_generator(r, "rng[i]") for r in rng]
             if len(rngs) != B:
-                raise ShapeError(f"rng must be one Generator or {B} of them, got {len(rngs)}")
+                raise ShapeError(f"rng must be one Generator (or seed) or {B} of them, got "
+                                 f"{len(rngs)}")
+        else:
+            rngs = [as_generator(rng)] * B
         draws = [self.draw_excitation(T, r) for r in rngs]
         out: list[FloatArray | None] = []
         for i in range(2):
@@ -718,17 +1010,96 @@ class OnlineRegulator:
         return out[0], out[1]
 
     def with_options(self, **changes: Any) -> OnlineRegulator:
-        """A copy of this learner with some options replaced."""
-        return OnlineRegulator(self.system, self.cost, self.phi, self.sigma, g=self.g,
-                               options=dataclasses.replace(self.options, **changes))
+        """A copy of this learner with some options replaced (validated again)."""
+        return OnlineRegulator(self.system, self.cost, self.phi, self.sigma,
+                               g=None if self._default_g else self.g,
+                               options=self.options.replace(**changes))
 
 
 def _bad_rows(a: FloatArray, n_batch: int, bound: float) -> np.ndarray:
     """Per learner (the first ``n_batch`` axes): max |a| not finite or above ``bound``."""
+    big = _max_abs_rows(a, n_batch)
+    return ~np.isfinite(big) | (big > bound)
+
+
+def _max_abs_rows(a: FloatArray, n_batch: int) -> FloatArray:
+    """max |a| over all but the first ``n_batch`` axes (NaN propagates)."""
     n_per = int(np.prod(a.shape[n_batch:]))
     flat = np.abs(a).reshape(a.shape[:n_batch] + (n_per,))
-    big = np.max(flat, axis=-1) if n_per else np.zeros(a.shape[:n_batch])
-    return ~np.isfinite(big) | (big > bound)
+    return np.max(flat, axis=-1) if n_per else np.zeros(a.shape[:n_batch])
+
+
+def _index_list(mask: np.ndarray) -> list[tuple[int, ...]]:
+    mask = np.asarray(mask, bool)
+    return [tuple(int(v) for v in i) for i in zip(*np.nonzero(mask), strict=True)] \
+        if mask.ndim else ([()] if bool(mask) else [])
+
+
+def _indices(mask: np.ndarray) -> str:
+    return ", ".join(map(str, _index_list(mask)))
+
+
+def _truncated_pinv(A: FloatArray, rcond: float) -> tuple[FloatArray, FloatArray]:
+    """(A^+, cond A) per matrix of the stack A (..., p, q): the SVD pseudo-inverse with the
+    singular values <= rcond * s_max dropped, computed as numpy's ``pinv(A, rtol=rcond)`` does
+    (the same operations, so the same numbers), plus s_max / s_min from the same SVD."""
+    u, s, vt = np.linalg.svd(A, full_matrices=False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond = s[..., 0] / s[..., -1]
+    large = s > rcond * np.amax(s, axis=-1, keepdims=True)
+    s_inv = np.divide(1, s, where=large, out=s.copy())
+    s_inv[~large] = 0
+    return np.matmul(np.swapaxes(vt, -1, -2),
+                     np.multiply(s_inv[..., np.newaxis], np.swapaxes(u, -1, -2))), cond
+
+
+def _critic_solve(
+    X: FloatArray, Y: FloatArray, E_c: FloatArray, alpha_c: float, solver: Solver, rcond: float,
+    ridge: float,
+) -> tuple[FloatArray, np.ndarray, FloatArray | None]:
+    """(26) per learner: (W_{c,k+1}, failed, cond). ``failed`` marks the learners whose X_k^T is
+    singular ("solve") or not finite (their W is NaN, the others are computed as usual); cond
+    is the condition number of X_k^T for "lstsq" (None for the other solvers)."""
+    batch = X.shape[:-2]
+    failed = np.asarray(~np.all(np.isfinite(X), axis=(-2, -1)))
+    if failed.any():
+        X = np.where(failed[..., None, None], 0.0, X)
+    XT = np.swapaxes(X, -1, -2)  # (..., j, L)
+    rhs = alpha_c * E_c - Y
+    cond = None
+    if solver == "ridge":
+        G = XT @ X  # (..., j, j)
+        tr = np.trace(G, axis1=-2, axis2=-1)
+        # an all-zero X_k (tr = 0) gets lambda = 1: any lambda > 0 then gives W = X z = 0
+        lam = np.where(tr > 0.0, ridge * tr, 1.0)
+        G = G + lam[..., None, None] * np.eye(G.shape[-1])
+        z = _solve_each(G, rhs, failed)  # SPD system, one LAPACK gesv per learner
+        W = np.asarray((X @ z[..., None])[..., 0], dtype=float)
+    elif solver == "solve":
+        W = _solve_each(XT, rhs, failed)
+    else:
+        P, cond = _truncated_pinv(XT, rcond)
+        W = np.einsum("...lj,...j->...l", P, rhs)
+    if failed.any():
+        W = np.where(failed[..., None], np.nan, W)
+        if cond is not None:
+            cond = np.where(failed, np.nan, cond)
+    return W, failed.reshape(batch), cond
+
+
+def _solve_each(A: FloatArray, b: FloatArray, failed: np.ndarray) -> FloatArray:
+    """A z = b for the stack (..., p, p); a singular matrix marks its learner in ``failed``
+    (in place) and gives NaN there instead of stopping the batch."""
+    try:
+        return np.asarray(np.linalg.solve(A, b[..., None])[..., 0], dtype=float)
+    except np.linalg.LinAlgError:
+        out = np.full(b.shape, np.nan)
+        for i in np.ndindex(A.shape[:-2]):
+            try:
+                out[i] = np.linalg.solve(A[i], b[i])
+            except np.linalg.LinAlgError:
+                failed[i] = True
+        return out
 
 
 def critic_update(
@@ -749,32 +1120,34 @@ def critic_update(
     Parameters
     ----------
     X : (..., L, j) X_k;  Y : (..., j) Y_k;  E_c : (..., j) E_{c,k};  alpha_c : rate of (27)
-    solver : "lstsq" (SVD pseudo-inverse with relative cutoff ``rcond``), "solve" (LU, j = L)
+    solver : "lstsq" (truncated SVD pseudo-inverse, singular values <= ``rcond`` s_max
+        dropped: an intentional regularization, see the module docstring), "solve" (LU, j = L)
         or "ridge": W = X_k z with (X_k^T X_k + lambda I) z = alpha_c E^T - Y^T and
         lambda = ``ridge`` * trace(X_k^T X_k) (a Tikhonov-damped (26); any j >= 1)
 
     Returns
     -------
     (..., L) W_{c,k+1}; then E_{c,k+1} = Y_k + W_{c,k+1}^T X_k = alpha_c E_{c,k} (27).
+
+    Raises
+    ------
+    DivergenceError
+        when X_k^T is singular (solver "solve") or not finite for some learner of the stack
+        (:class:`OnlineRegulator` instead freezes only that learner with
+        ``on_divergence="freeze"``).
     """
-    XT = np.swapaxes(X, -1, -2)  # (..., j, L)
-    rhs = alpha_c * E_c - Y
-    if solver == "ridge":
-        G = XT @ X  # (..., j, j)
-        tr = np.trace(G, axis1=-2, axis2=-1)
-        # an all-zero X_k (tr = 0) gets lambda = 1: any lambda > 0 then gives W = X z = 0
-        lam = np.where(tr > 0.0, ridge * tr, 1.0)
-        G = G + lam[..., None, None] * np.eye(G.shape[-1])
-        z = np.linalg.solve(G, rhs[..., None])  # SPD system, one LAPACK gesv per learner
-        return np.asarray((X @ z)[..., 0], dtype=float)
-    if solver == "solve":
-        try:
-            return np.asarray(np.linalg.solve(XT, rhs[..., None])[..., 0], dtype=float)
-        except np.linalg.LinAlgError as exc:
-            raise DivergenceError(
-                "X_k^T is singular in update (26); use solver='lstsq' or more excitation"
-            ) from exc
-    return np.einsum("...lj,...j->...l", np.linalg.pinv(XT, rtol=rcond), rhs)
+    if solver not in typing.get_args(Solver):
+        raise InvalidParameterError(
+            f"solver must be one of {', '.join(map(repr, typing.get_args(Solver)))}, got "
+            f"{solver!r}")
+    W, failed, _ = _critic_solve(np.asarray(X, float), np.asarray(Y, float),
+                                 np.asarray(E_c, float), alpha_c, solver, rcond, ridge)
+    if failed.any():
+        raise DivergenceError(
+            f"X_k^T is singular or not finite in update (26) for learner(s) {_indices(failed)};"
+            " use solver='lstsq' or more excitation"
+        )
+    return W
 
 
 def initial_actor_weights(gains: ArrayLike, n_features: int) -> FloatArray:
@@ -783,255 +1156,3 @@ def initial_actor_weights(gains: ArrayLike, n_features: int) -> FloatArray:
     W = np.zeros((int(n_features), 1))
     W[: k.size, 0] = k
     return W
-
-
-# --------------------------------------------------------------------------- numba backend
-@functools.lru_cache(maxsize=1)
-def _numba_kernel() -> Callable[..., None]:
-    """Compile the fused per-learner run of (23)-(31) (linear plant, polynomial bases).
-
-    Every learner runs its whole trajectory in one compiled loop (learners in parallel with
-    ``prange``), with the same operations as :meth:`OnlineRegulator.update`: the critic (26)
-    is the same SVD pseudo-inverse (LAPACK gesdd, singular values <= rcond * s_max dropped),
-    or with ``use_ridge`` the ridge solve by a hand-written Cholesky of X^T X + lambda I.
-    """
-    try:
-        import numba
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise missing_dependency("numba", "fast") from exc
-
-    @numba.njit(cache=False, fastmath=False)
-    def monomials(x, E, pw, out):  # type: ignore[no-untyped-def]
-        n = x.shape[0]
-        for i in range(n):
-            pw[i, 0] = 1.0
-            for p in range(1, pw.shape[1]):
-                pw[i, p] = pw[i, p - 1] * x[i]
-        for l_ in range(E.shape[0]):
-            v = 1.0
-            for i in range(n):
-                v *= pw[i, E[l_, i]]
-            out[l_] = v
-
-    @numba.njit(cache=False, parallel=True, fastmath=False)
-    def kernel(A, Bm, Q, R, Rinv, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_every,
-               alpha_c, alpha_a, rcond, use_ridge, ridge, state_bound, weight_bound, j, T,
-               record,
-               Xs, Us, Wch, WAh, xf, Wcf, WAf, Xf, Yf, Ef, div_step, div_what, div_val,
-               n_filled_out):  # type: ignore[no-untyped-def]
-        nb, n = x0.shape
-        m = Bm.shape[1]
-        L, La = Ephi.shape[0], Esig.shape[0]
-        maxp = max(Ephi.max(), Esig.max()) + 1
-        for b in numba.prange(nb):
-            x = x0[b].copy()
-            Wc = Wc0[b].copy()
-            WA = WA0[b].copy()
-            X = np.zeros((L, j))
-            Y = np.zeros(j)
-            Xp = np.zeros((L, j))
-            Yp = np.zeros(j)
-            Ec = np.zeros(j)
-            pw = np.empty((n, maxp))
-            s = np.empty(La)
-            ph = np.empty(L)
-            phn = np.empty(L)
-            u = np.empty(m)
-            xn = np.empty(n)
-            dV = np.empty(n)
-            rhs = np.empty(j)
-            G = np.zeros((j, j))  # X^T X of the current buffer (ridge), kept in step with X
-            Gs = np.empty((j, j))
-            filled = 0
-            if record:
-                Xs[0, b] = x
-                Wch[0, b] = Wc
-                WAh[0, b] = WA
-            for k in range(T):
-                monomials(x, Esig, pw, s)
-                for q in range(m):
-                    acc = 0.0
-                    for l_ in range(La):
-                        acc += s[l_] * WA[l_, q]
-                    if noise.shape[0] > 0:
-                        acc += noise[k, b, q]
-                    u[q] = acc
-                big = 0.0
-                for i in range(n):
-                    acc = 0.0
-                    for p in range(n):
-                        acc += A[i, p] * x[p]
-                    for q in range(m):
-                        acc += Bm[i, q] * u[q]
-                    xn[i] = acc
-                    if abs(acc) > big or acc != acc:
-                        big = abs(acc)
-                if not (big <= state_bound):  # also catches NaN
-                    div_step[b], div_what[b], div_val[b] = k + 1, 1, big
-                    break
-                r = 0.0
-                for i in range(n):
-                    for p in range(n):
-                        r += x[i] * Q[i, p] * x[p]
-                for q in range(m):
-                    for p in range(m):
-                        r += u[q] * R[q, p] * u[p]
-                monomials(x, Ephi, pw, ph)
-                monomials(xn, Ephi, pw, phn)
-                for c in range(j):  # step-k buffers, restored if the weights diverge
-                    Yp[c] = Y[c]
-                    for l_ in range(L):
-                        Xp[l_, c] = X[l_, c]
-                # (24): shift the buffers, newest transition in column 0
-                for c in range(j - 1, 0, -1):
-                    Y[c] = Y[c - 1]
-                    for l_ in range(L):
-                        X[l_, c] = X[l_, c - 1]
-                Y[0] = r
-                for l_ in range(L):
-                    X[l_, 0] = phn[l_] - ph[l_]
-                if use_ridge:
-                    # the shift moves G = X^T X down the diagonal; only row/column 0 is new
-                    for c in range(j - 1, 0, -1):
-                        for c2 in range(j - 1, 0, -1):
-                            G[c, c2] = G[c - 1, c2 - 1]
-                    for c in range(j):
-                        acc = 0.0
-                        for l_ in range(L):
-                            acc += X[l_, 0] * X[l_, c]
-                        G[0, c] = acc
-                        G[c, 0] = acc
-                filled = min(filled + 1, j)
-                WAn = WA
-                Wcn = Wc
-                if filled == j:
-                    if use_ridge:
-                        # ridge (26): (G + lambda I) z = alpha_c E_c - Y by Cholesky, W = X z
-                        for c in range(j):
-                            rhs[c] = alpha_c * Ec[c] - Y[c]
-                        tr = 0.0
-                        for c in range(j):
-                            tr += G[c, c]
-                        lam = ridge * tr if tr > 0.0 else 1.0  # X = 0: W = 0
-                        for c in range(j):  # lower Cholesky factor of G + lambda I into Gs
-                            for c2 in range(c + 1):
-                                acc = G[c, c2] + (lam if c == c2 else 0.0)
-                                for t in range(c2):
-                                    acc -= Gs[c, t] * Gs[c2, t]
-                                if c == c2:
-                                    Gs[c, c] = np.sqrt(acc) if acc > 0.0 else np.nan
-                                else:
-                                    Gs[c, c2] = acc / Gs[c2, c2]
-                        for c in range(j):  # forward: Gs y = rhs
-                            acc = rhs[c]
-                            for t in range(c):
-                                acc -= Gs[c, t] * rhs[t]
-                            rhs[c] = acc / Gs[c, c]
-                        for c in range(j - 1, -1, -1):  # backward: Gs^T z = y
-                            acc = rhs[c]
-                            for t in range(c + 1, j):
-                                acc -= Gs[t, c] * rhs[t]
-                            rhs[c] = acc / Gs[c, c]
-                        Wcn = np.zeros(L)
-                        for l_ in range(L):
-                            acc = 0.0
-                            for c in range(j):
-                                acc += X[l_, c] * rhs[c]
-                            Wcn[l_] = acc
-                    else:
-                        # (26): W = pinv(X^T) (alpha_c E_c - Y), SVD with relative cutoff rcond
-                        for c in range(j):
-                            rhs[c] = alpha_c * Ec[c] - Y[c]
-                        U_, sv, Vh = np.linalg.svd(X.T.copy())
-                        cut = rcond * sv[0]
-                        Wcn = np.zeros(L)
-                        for t in range(sv.shape[0]):
-                            if sv[t] > cut:
-                                coef = 0.0
-                                for c in range(j):
-                                    coef += U_[c, t] * rhs[c]
-                                coef /= sv[t]
-                                for l_ in range(L):
-                                    Wcn[l_] += Vh[t, l_] * coef
-                    # (30)-(31) at k+1 with x_k, x_{k+1}, W_{c,k+1}; g = B
-                    for i in range(n):
-                        dV[i] = 0.0
-                    for l_ in range(L):  # grad phi(x_{k+1})^T W_c
-                        for i in range(n):
-                            e = Ephi[l_, i]
-                            if e == 0:
-                                continue
-                            v = e * Wcn[l_]
-                            for p in range(n):
-                                v *= pw[p, Ephi[l_, p] - 1] if p == i else pw[p, Ephi[l_, p]]
-                            dV[i] += v
-                    ss = 1.0
-                    for l_ in range(La):
-                        ss += s[l_] * s[l_]
-                    WAn = WA.copy()
-                    for q in range(m):
-                        gdv = 0.0
-                        uh = 0.0
-                        for l_ in range(La):
-                            uh += s[l_] * WA[l_, q]
-                        ea = uh
-                        for p in range(m):
-                            gdv = 0.0
-                            for i in range(n):
-                                gdv += Bm[i, p] * dV[i]
-                            ea += 0.5 * Rinv[q, p] * gdv
-                        for l_ in range(La):
-                            WAn[l_, q] = WA[l_, q] - alpha_a * s[l_] * ea / ss
-                    bc = 0.0
-                    for l_ in range(L):
-                        if abs(Wcn[l_]) > bc or Wcn[l_] != Wcn[l_]:
-                            bc = abs(Wcn[l_])
-                    if not (bc <= weight_bound):
-                        div_step[b], div_what[b], div_val[b] = k + 1, 2, bc
-                        X[:, :] = Xp
-                        Y[:] = Yp
-                        break
-                    ba = 0.0
-                    for l_ in range(La):
-                        for q in range(m):
-                            if abs(WAn[l_, q]) > ba or WAn[l_, q] != WAn[l_, q]:
-                                ba = abs(WAn[l_, q])
-                    if not (ba <= weight_bound):
-                        div_step[b], div_what[b], div_val[b] = k + 1, 3, ba
-                        X[:, :] = Xp
-                        Y[:] = Yp
-                        break
-                Wc = Wcn
-                WA = WAn
-                for c in range(j):  # E_{c,k+1} (25)
-                    acc = Y[c]
-                    for l_ in range(L):
-                        acc += Wc[l_] * X[l_, c]
-                    Ec[c] = acc
-                if resets.shape[0] > 0 and (k + 1) % reset_every == 0:
-                    for i in range(n):
-                        x[i] = resets[(k + 1) // reset_every - 1, b, i]
-                else:
-                    for i in range(n):
-                        x[i] = xn[i]
-                if record:
-                    Xs[k + 1, b] = x
-                    Us[k, b] = u
-                    Wch[k + 1, b] = Wc
-                    WAh[k + 1, b] = WA
-            if record and div_step[b] > 0:  # frozen: hold the last good values, no input
-                for kk in range(div_step[b], T + 1):
-                    Xs[kk, b] = x
-                    Wch[kk, b] = Wc
-                    WAh[kk, b] = WA
-                for kk in range(div_step[b] - 1, T):
-                    Us[kk, b] = np.nan
-            xf[b] = x
-            Wcf[b] = Wc
-            WAf[b] = WA
-            Xf[b] = X
-            Yf[b] = Y
-            Ef[b] = Ec
-            n_filled_out[b] = filled
-
-    return kernel

@@ -8,7 +8,6 @@ compared with the DARE (Tier B1/B2).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
@@ -28,26 +27,20 @@ SLIDE_WA = (0.6208, 1.2586)
 @dataclass(frozen=True)
 class Config:
     """Parameters. j, x0, run length and excitation are UNKNOWN in the source (S0-06); the
-    defaults are the spec's recommendations (III notes 1-2), not the paper's."""
+    defaults are the spec's recommendations (III notes 1-2), not the paper's: ``regulator``
+    holds the learner's options (alpha_c = 1e-6, alpha_a = 0.1, j = L = 15, rcond = 1e-7,
+    state resets every 10 steps uniformly in [-1, 1]^2; ``--set regulator.alpha_a=0.2``), and
+    x0 is drawn uniformly in the reset box."""
 
     n_steps: int = 3000
-    alpha_c: float = 1e-6
-    alpha_a: float = 0.1
-    j: int = 15
-    rcond: float = 1e-7
-    excitation: Literal["reset", "noise", "both", "none"] = "reset"
-    reset_every: int = 10
-    reset_box: float = 1.0
-    noise_std: float = 0.1
+    regulator: OnlineRegulatorOptions = OnlineRegulatorOptions()
     u0: tuple[float, float] = (0.5, 1.4)
 
 
 def run(config: Config, rng: np.random.Generator) -> Result:
-    reg = example1_learner(OnlineRegulatorOptions(
-        alpha_c=config.alpha_c, alpha_a=config.alpha_a, j=config.j, rcond=config.rcond,
-        excitation=config.excitation, reset_every=config.reset_every,
-        reset_low=-config.reset_box, reset_high=config.reset_box, noise_std=config.noise_std))
-    x0 = rng.uniform(-config.reset_box, config.reset_box, 2)
+    opt = config.regulator
+    reg = example1_learner(opt)
+    x0 = rng.uniform(opt.reset_low, opt.reset_high, 2)
     res = reg.run(x0, config.n_steps, rng, W_A0=initial_actor_weights(config.u0, 12))
     plant = as_linear_dt(reg.system)
     sol = dare(plant.A, plant.B, reg.cost.Q, reg.cost.R)

@@ -32,7 +32,7 @@ import numpy as np
 
 from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
-from adpkit.errors import AdpkitError, DivergenceError
+from adpkit.errors import DivergenceError
 from adpkit.learners.online_regulator import (
     OnlineRegulator,
     OnlineRegulatorOptions,
@@ -55,13 +55,15 @@ class Config(LinearConfig):
     """Parameters. UNKNOWN in the source (S0-06): x0, j, run length, excitation; the defaults
     are example 1's recommended settings (III notes 1-2) with the reset box [-0.5, 0.5]^2
     (the spec's example-2 trials; with [-1, 1]^2 every learner tried diverged: x1+ = x1 x2
-    and x2+ = x1^2 + ... leave the region where u0 stabilizes). ``n_learners`` independent
-    learners (own seeds and x0) run batched with on_divergence = "freeze", so a diverging one
-    is reported, not fatal. HDP mesh, box of its bounded actor minimization, cost horizon and
-    the cost initial states are this library's choices (S0-05b leaves them UNKNOWN)."""
+    and x2+ = x1^2 + ... leave the region where u0 stabilizes), nested in ``regulator``.
+    ``n_learners`` independent learners (own seeds and x0 uniform in the reset box) run
+    batched with on_divergence = "freeze", so a diverging one is reported, not fatal. HDP
+    mesh, box of its bounded actor minimization, cost horizon and the cost initial states are
+    this library's choices (S0-05b leaves them UNKNOWN)."""
 
+    regulator: OnlineRegulatorOptions = OnlineRegulatorOptions(
+        reset_low=-0.5, reset_high=0.5, on_divergence="freeze")
     n_learners: int = 16
-    reset_box: float = 0.5
     u0: tuple[float, float] = (0.4, 1.24)
     hdp_mesh_per_axis: int = 21
     hdp_half_width: float = 0.5
@@ -74,10 +76,11 @@ class Config(LinearConfig):
     plot_steps: int = 25
 
 
-def _accumulated_cost(system, cost, W_A, sigma, x0s, T) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """Accumulated cost of u = W_A^T sigma(x) from each x0 (N,), +inf where it diverges."""
+def _accumulated_cost(system, cost, policy, x0s, T) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Accumulated cost of the feedback ``policy(x, k)`` from each x0 (N,), +inf where it
+    diverges."""
     try:
-        return simulate(system, lambda x, k: sigma(x) @ W_A, x0s, T, cost).require_costs()[1]
+        return simulate(system, policy, x0s, T, cost).require_costs()[1]
     except DivergenceError:
         return np.full(len(x0s), np.inf)
 
@@ -91,22 +94,16 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     p_lin, K_lin = QuadraticBasis(2).weights_from_P(lin.P), -lin.K[0]
 
     # online regulator: B learners, each with its own generator (excitation) and x0
-    reg = OnlineRegulator(system, cost, phi, sigma, options=OnlineRegulatorOptions(
-        alpha_c=c.alpha_c, alpha_a=c.alpha_a, j=c.j, rcond=c.rcond, excitation=c.excitation,
-        reset_every=c.reset_every, reset_low=-c.reset_box, reset_high=c.reset_box,
-        noise_std=c.noise_std, on_divergence="freeze"))
+    opt = c.regulator
+    reg = OnlineRegulator(system, cost, phi, sigma, options=opt)
     rngs = rng.spawn(c.n_learners)
-    x0 = np.stack([r.uniform(-c.reset_box, c.reset_box, 2) for r in rngs])
+    x0 = np.stack([r.uniform(opt.reset_low, opt.reset_high, 2) for r in rngs])
     W_A0 = initial_actor_weights(c.u0, sigma.n_features)
+    # raises DivergenceError (status DIVERGED) only if every learner diverged
     res = reg.run(x0, c.n_steps, rngs, W_A0=W_A0)
     diverged, diverged_step = res.diverged, res.diverged_step
-    if diverged is None or diverged_step is None:
-        raise AdpkitError("internal error: a run with on_divergence='freeze' recorded no "
-                          "divergence flags")
     states, inputs, W_c_hist, W_A_hist = res.require_history()
     ok = np.flatnonzero(~diverged)
-    if ok.size == 0:
-        raise DivergenceError("every online learner diverged: " + "; ".join(res.diagnostics))
     rep = int(ok[0])  # the learner drawn in the figures
 
     # offline HDP with the true dynamics on a grid of the training box (S0-05b)
@@ -118,9 +115,10 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     x0s = rng.uniform(-c.cost_box, c.cost_box, (c.n_cost_states, 2))
     T = c.cost_horizon
     J_hdp = simulate(system, lambda x, k: H.policy(x), x0s, T, cost).require_costs()[1]
-    J_u0 = _accumulated_cost(system, cost, W_A0, sigma, x0s, T)
+    J_u0 = _accumulated_cost(system, cost, lambda x, k: sigma(x) @ W_A0, x0s, T)
     J_lin = simulate(system, linear_policy(lin.K), x0s, T, cost).require_costs()[1]
-    J_on = np.stack([_accumulated_cost(system, cost, res.W_A[b], sigma, x0s, T) for b in ok])
+    J_on = np.stack([_accumulated_cost(system, cost, res.learner(b).policy, x0s, T)
+                     for b in ok])
     ratio = J_on.mean(axis=1) / J_hdp.mean()  # per healthy learner
 
     Wc, WA = res.W_c[ok], res.W_A[ok, :, 0]
@@ -153,12 +151,12 @@ def run(config: Config, rng: np.random.Generator) -> Result:
 
     xp = np.asarray(c.x0_plot, float)
     tr = {name: simulate(system, pol, xp, c.plot_steps, cost) for name, pol in (
-        ("online", lambda x, k: sigma(x) @ res.W_A[rep]), ("hdp", lambda x, k: H.policy(x)),
+        ("online", res.learner(rep).policy), ("hdp", lambda x, k: H.policy(x)),
         ("u0", lambda x, k: sigma(x) @ W_A0))}
     notes = [
         "x0, j, run length and excitation are UNKNOWN in the source; defaults: example 1's "
         f"(j = L = 15, {c.n_steps} steps, W_c(0) = 0, W_A(0) = u0) with state resets every "
-        f"{c.reset_every} steps uniformly in [-{c.reset_box}, {c.reset_box}]^2 (an addition, "
+        f"{opt.reset_every} steps uniformly in [{opt.reset_low}, {opt.reset_high}]^2 (an addition, "
         "not in the source; III note 2)",
         f"{res.n_diverged} of {c.n_learners} online learners diverged and were frozen "
         "(on_divergence='freeze'); the statistics are over the others"
