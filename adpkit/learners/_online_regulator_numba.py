@@ -77,6 +77,10 @@ def run_kernel(A, Bm, Q, R, M, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_ev
         x = x0[b].copy()
         Wc = Wc0[b].copy()
         WA = WA0[b].copy()
+        # the new weights of a step go into their own buffers, allocated once: parallel=True
+        # hoists allocations out of the time loop, so an array made inside it would be reused
+        Wcn = np.empty(L)
+        WAn = np.empty((La, m))
         X = np.zeros((L, j))
         Y = np.zeros(j)
         Xp = np.zeros((L, j))
@@ -154,8 +158,7 @@ def run_kernel(A, Bm, Q, R, M, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_ev
                     G[0, c] = acc
                     G[c, 0] = acc
             filled = min(filled + 1, j)
-            WAn = WA
-            Wcn = Wc
+            dw = 0.0
             if filled == j:
                 for c in range(j):
                     rhs[c] = alpha_c * Ec[c] - Y[c]
@@ -184,7 +187,6 @@ def run_kernel(A, Bm, Q, R, M, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_ev
                         for t in range(c + 1, j):
                             acc -= Gs[t, c] * rhs[t]
                         rhs[c] = acc / Gs[c, c]
-                    Wcn = np.zeros(L)
                     for l_ in range(L):
                         acc = 0.0
                         for c in range(j):
@@ -197,7 +199,7 @@ def run_kernel(A, Bm, Q, R, M, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_ev
                     cmin = min(cmin, cond)
                     cmax = max(cmax, cond)
                     cut = rcond * sv[0]
-                    Wcn = np.zeros(L)
+                    Wcn[:] = 0.0
                     for t in range(sv.shape[0]):
                         if sv[t] > cut:
                             coef = 0.0
@@ -221,7 +223,6 @@ def run_kernel(A, Bm, Q, R, M, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_ev
                 ss = 1.0
                 for l_ in range(La):
                     ss += s[l_] * s[l_]
-                WAn = WA.copy()
                 for q in range(m):
                     ea = 0.0  # e_a (30) = W_A^T sigma(x_k) - u*, u* = M dJ/dx (cost's greedy)
                     for l_ in range(La):
@@ -251,14 +252,13 @@ def run_kernel(A, Bm, Q, R, M, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_ev
                     Y[:] = Yp
                     dw = 0.0
                     break
-            dw = 0.0
-            for l_ in range(L):
-                dw = max(dw, abs(Wcn[l_] - Wc[l_]))
-            for l_ in range(La):
-                for q in range(m):
-                    dw = max(dw, abs(WAn[l_, q] - WA[l_, q]))
-            Wc = Wcn
-            WA = WAn
+                for l_ in range(L):
+                    dw = max(dw, abs(Wcn[l_] - Wc[l_]))
+                    Wc[l_] = Wcn[l_]
+                for l_ in range(La):
+                    for q in range(m):
+                        dw = max(dw, abs(WAn[l_, q] - WA[l_, q]))
+                        WA[l_, q] = WAn[l_, q]
             for c in range(j):  # E_{c,k+1} (25)
                 acc = Y[c]
                 for l_ in range(L):

@@ -626,9 +626,16 @@ class OnlineRegulator:
                     f"finite in update (26) for learner(s) {_indices(failed)} (solver="
                     f"{opt.solver!r}); use solver='lstsq', more excitation or "
                     "on_divergence='freeze'", failed)
-            W_A, e_a = self.actor_update(W_A, x, x_next, W_c, sig=sig)
-            if check:
+            W_c_actor = W_c
+            if check:  # before the actor: the cost's Cholesky solve refuses NaN
                 self._check(k + 1, W_c, nb, "critic weights", opt.weight_bound)
+            else:  # a learner with non-finite critic weights is frozen below; its actor
+                # update must not stop the batch
+                bad_c = ~np.all(np.isfinite(W_c), axis=-1)
+                if bad_c.any():
+                    W_c_actor = np.where(bad_c[..., None], 0.0, W_c)
+            W_A, e_a = self.actor_update(W_A, x, x_next, W_c_actor, sig=sig)
+            if check:
                 self._check(k + 1, W_A, nb, "actor weights", opt.weight_bound)
         E_c = Y + np.einsum("...l,...lj->...j", W_c, X)  # E_{c,k+1} (25)
         x_new = x_next if reset is None else np.broadcast_to(
@@ -887,7 +894,8 @@ class OnlineRegulator:
             "wall_time_s": float(wall),
         }
         if cond is not None:
-            stats["critic_cond_min"], stats["critic_cond_max"] = cond
+            stats["critic_cond_min"] = np.asarray(cond[0], dtype=float)
+            stats["critic_cond_max"] = np.asarray(cond[1], dtype=float)
         Xs, Us, Wc, WA = hist
         return OnlineRegulatorResult(
             status=status, message=message, n_iter=done, stats=stats, W_c=final.W_c,

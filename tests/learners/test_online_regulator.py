@@ -3,16 +3,25 @@
 import numpy as np
 import pytest
 
-from adpkit import PolynomialBasis, QuadraticBasis, QuadraticCost
-from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError, UnknownOptionError
+from adpkit import PolynomialBasis, QuadraticBasis, QuadraticCost, Status, simulate
+from adpkit.costs import TanhSaturatedCost
+from adpkit.errors import (
+    DivergenceError,
+    InvalidParameterError,
+    NotAvailableError,
+    ShapeError,
+    UnknownOptionError,
+)
 from adpkit.learners.online_regulator import (
     OnlineRegulator,
+    OnlineRegulatorData,
     OnlineRegulatorOptions,
     critic_update,
     initial_actor_weights,
 )
 from adpkit.oracles import dare
 from adpkit.reproductions.paper_factories import example1_learner
+from adpkit.systems.base import DiscreteTimeSystem
 from adpkit.systems.jagannathan import online_example1
 
 SYS = online_example1()
@@ -64,7 +73,7 @@ def test_eq27_auxiliary_error_contracts_by_alpha_c():
     n_checked = 0
     for _ in range(40):
         old = st
-        st, _ = reg.update(st, reset=rng.uniform(-1, 1, 2))
+        st = reg.update(st, OnlineRegulatorData(reset=rng.uniform(-1, 1, 2)))
         if st.critic_updates > old.critic_updates:
             scale = np.abs(st.Y).max() + np.abs(st.W_c).max() * np.abs(st.X).max()
             np.testing.assert_allclose(st.E_c, 0.3 * old.E_c, rtol=0, atol=1e-12 * scale)
@@ -76,7 +85,8 @@ def test_eq27_auxiliary_error_contracts_by_alpha_c():
     st = reg.init([0.5, 0.5], W_A0=WA0)
     for k in range(60):
         old = st
-        st, _ = reg.update(st, reset=rng.uniform(-1, 1, 2) if k % 10 == 9 else None)
+        st = reg.update(st, OnlineRegulatorData(reset=rng.uniform(-1, 1, 2) if k % 10 == 9
+                                                 else None))
         if st.critic_updates > old.critic_updates:
             W = critic_update(st.X, st.Y, old.E_c, 0.5, solver="solve")
             E_next = st.Y + W @ st.X
@@ -254,9 +264,20 @@ def test_freeze_stops_only_the_diverging_learner():
     np.testing.assert_allclose(res.W_A_hist[:, keep], ref.W_A_hist, rtol=0, atol=1e-10)
     np.testing.assert_allclose(res.states[:, keep], ref.states, rtol=0, atol=1e-10)
     # a single learner with "freeze" stops too, with the same diagnostic, instead of raising
-    one = reg.run(x0[1], 200, np.random.default_rng(seeds[1]), W_A0=W_A0[1])
+    # (all of its batch of one diverged: status DIVERGED, returned with throw=False)
+    one = reg.run(x0[1], 200, np.random.default_rng(seeds[1]), W_A0=W_A0[1], throw=False)
+    assert one.status is Status.DIVERGED and "diverged at step" in one.message
     assert bool(one.diverged) and int(one.diverged_step) == k_div
     assert "diverged at step" in one.diagnostics[0]
+    with pytest.raises(DivergenceError, match=f"diverged at step {k_div}"):
+        reg.run(x0[1], 200, np.random.default_rng(seeds[1]), W_A0=W_A0[1])
+    # the batch with one frozen learner is a SUCCESS whose message and stats say so
+    assert res.status is Status.SUCCESS and "1 diverged and were frozen" in res.message
+    np.testing.assert_array_equal(res.stats["frozen"], [False, True, False])
+    assert res.stats["n_frozen"] == 1 and res.stats["final_weight_change"][1] == 0.0
+    assert res.learner(1).status is Status.DIVERGED
+    assert res.learner(1).message.startswith(f"learner (1,) diverged at step {k_div}")
+    assert res.learner(0).status is Status.SUCCESS
 
 
 def test_on_divergence_option_is_checked():
@@ -265,7 +286,7 @@ def test_on_divergence_option_is_checked():
 
 
 def test_numba_backend_gives_the_same_numbers():
-    pytest.importorskip("numba")
+    # numba is in the `test` extra (make test): this equivalence test never skips
     seeds = [20, 21, 22]
     x0 = np.array([[0.3, -0.2], [0.8, 0.9], [-0.6, 0.4]])
     W_A0 = np.stack([WA0, initial_actor_weights([-3.0, -3.0], 12), WA0])  # learner 1 diverges
@@ -286,6 +307,18 @@ def test_numba_backend_gives_the_same_numbers():
     np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-10)
     np.testing.assert_allclose(b.inputs, a.inputs, rtol=0, atol=1e-10)  # NaN where frozen
     np.testing.assert_allclose(b.final_state.E_c, a.final_state.E_c, rtol=0, atol=1e-8)
+    assert a.status is b.status is Status.SUCCESS and a.message == b.message
+    np.testing.assert_array_equal(a.stats["frozen"], b.stats["frozen"])
+    np.testing.assert_allclose(b.stats["final_weight_change"], a.stats["final_weight_change"],
+                               rtol=1e-6)
+    # the smallest condition number of X_k^T agrees (~1e12-1e14, measured 3e-5 relative); the
+    # largest (~1e22) is beyond double precision (s_min is rounding noise) in both backends:
+    # that is why (26) is a truncated SVD with cutoff rcond, not a full-rank solve
+    np.testing.assert_allclose(b.stats["critic_cond_min"], a.stats["critic_cond_min"],
+                               rtol=1e-4)
+    ok = ~a.diverged
+    assert np.all(a.stats["critic_cond_max"][ok] > 1e16)
+    assert np.all(b.stats["critic_cond_max"][ok] > 1e16)
     # Tier B1/B2 through the compiled path, and "raise" still raises there
     reg = example1_learner(OnlineRegulatorOptions(backend="numba"))
     rngs = [np.random.default_rng(s) for s in (0, 1, 2)]
@@ -294,10 +327,35 @@ def test_numba_backend_gives_the_same_numbers():
     with pytest.raises(DivergenceError, match="diverged at step"):
         reg.run(x0[:2], 300, [np.random.default_rng(0), np.random.default_rng(1)],
                 W_A0=initial_actor_weights([-3.0, -3.0], 12))
+    res = reg.run(x0[:2], 300, [np.random.default_rng(0), np.random.default_rng(1)],
+                  W_A0=initial_actor_weights([-3.0, -3.0], 12), throw=False)
+    assert res.status is Status.DIVERGED and res.n_diverged == 2
+    assert res.message.startswith("online regulator diverged at step")
     # a setup the kernel does not cover is refused with a clear message
     with pytest.raises(InvalidParameterError, match="backend='numba' supports"):
         example1_learner(OnlineRegulatorOptions(backend="numba"), g=SYS.g).run(
             [0.1, 0.2], 10, np.random.default_rng(0), W_A0=WA0)
+
+
+def test_numba_freezes_on_the_critic_bound_like_numpy():
+    # a weight bound of 200 is crossed by the transient critic weights (up to ~2e2 in the first
+    # steps) of some learners: both backends freeze the same learners at the same step, with
+    # their last good weights
+    seeds = range(6)
+    x0 = np.stack([np.random.default_rng(s).uniform(-1, 1, 2) for s in seeds])
+    runs = {}
+    for backend in ("numpy", "numba"):
+        reg = example1_learner(OnlineRegulatorOptions(on_divergence="freeze", backend=backend,
+                                                      weight_bound=200.0))
+        runs[backend] = reg.run(x0, 100, [np.random.default_rng(s) for s in seeds], W_A0=WA0)
+    a, b = runs["numpy"], runs["numba"]
+    assert 0 < a.n_diverged < len(seeds), a.diagnostics
+    assert any("critic weights" in d for d in a.diagnostics)
+    np.testing.assert_array_equal(a.diverged, b.diverged)
+    np.testing.assert_array_equal(a.diverged_step, b.diverged_step)
+    np.testing.assert_allclose(b.W_c, a.W_c, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(b.W_A, a.W_A, rtol=0, atol=1e-10)
+    assert np.all(np.abs(a.W_c) <= 200.0)
 
 
 # ------------------------------------------------------------------ optional ridge critic solve
@@ -354,7 +412,7 @@ def test_ridge_options_are_checked():
 
 
 def test_numba_ridge_equals_numpy_ridge():
-    pytest.importorskip("numba")  # the kernel compiled for the test above is reused
+    # no skip (numba is in the `test` extra); the kernel compiled and cached above is reused
     seeds = [20, 21, 22]
     x0 = np.array([[0.3, -0.2], [0.8, 0.9], [-0.6, 0.4]])
     W_A0 = np.stack([WA0, initial_actor_weights([-3.0, -3.0], 12), WA0])  # learner 1 diverges
@@ -374,6 +432,210 @@ def test_numba_ridge_equals_numpy_ridge():
     np.testing.assert_allclose(b.W_A_hist, a.W_A_hist, rtol=0, atol=1e-10)
     np.testing.assert_allclose(b.states, a.states, rtol=0, atol=1e-10)
     np.testing.assert_allclose(b.inputs, a.inputs, rtol=0, atol=1e-10)  # NaN where frozen
-    with pytest.raises(InvalidParameterError, match="backend='numba' supports"):
-        example1_learner(OnlineRegulatorOptions(backend="numba", solver="solve")).run(
-            [0.1, 0.2], 10, np.random.default_rng(0), W_A0=WA0)
+    with pytest.raises(InvalidParameterError, match="backend='numba' supports solver"):
+        OnlineRegulatorOptions(backend="numba", solver="solve")
+
+
+# ------------------------------------------------------------ contract: protocol, status, stats
+A3 = np.array([[1.0, 0.1, 0.0], [0.0, 0.9, 0.2], [0.1, 0.0, 0.8]])  # an unstable mode (1.05)
+B3 = np.array([[0.0], [0.1], [1.0]])
+W_A0_3 = np.array([[-0.5], [-0.5], [-0.5]])  # u0 = -0.5 (x1 + x2 + x3): stabilizing
+
+
+class ThreeStatePlant(DiscreteTimeSystem):
+    """x+ = A3 x + B3 u, written here (not one of adpkit's systems)."""
+
+    n_states, n_inputs = 3, 1
+
+    def f(self, x):
+        return np.asarray(x, dtype=float) @ A3.T
+
+    def g(self, x):
+        return np.broadcast_to(B3, np.shape(x)[:-1] + (3, 1))
+
+
+def _three_state(cost=None, **options):
+    cost = QuadraticCost(np.eye(3), 1.0) if cost is None else cost
+    return OnlineRegulator(ThreeStatePlant(), cost, QuadraticBasis(3), PolynomialBasis(3, (1,)),
+                           j=12, reset_every=2, **options)
+
+
+def test_three_state_plant_reaches_the_dare_and_simulates():
+    # quadratic critic and linear actor are exact for a linear plant: the fixed point of
+    # (26)/(31) is the DARE's (P, K); from errors of 16 (critic) and 1.1 (actor)
+    res = _three_state().run([0.5, -0.5, 0.3], 500, 0, W_A0=W_A0_3)
+    assert res.status is Status.SUCCESS and res.converged and res.n_iter == 500
+    sol = dare(A3, B3, np.eye(3), np.eye(1))
+    np.testing.assert_allclose(res.W_c, QuadraticBasis(3).weights_from_P(sol.P), atol=1e-8)
+    np.testing.assert_allclose(res.W_A[:, 0], -sol.K[0], atol=1e-4)
+    x = np.random.default_rng(4).uniform(-1, 1, (20, 3))
+    np.testing.assert_allclose(res.value(x), np.einsum("bi,ij,bj->b", x, sol.P, x), rtol=1e-7)
+    traj = simulate(ThreeStatePlant(), res.policy, x, 80, QuadraticCost(np.eye(3), 1.0))
+    ref = simulate(ThreeStatePlant(), lambda z, k: -z @ sol.K.T, x, 80)
+    np.testing.assert_allclose(traj.states, ref.states, atol=1e-4)
+    # stats: per-learner diagnostics of the run
+    st = res.stats
+    assert st["n_learners"] == 1 and st["n_frozen"] == 0 and st["n_steps"] == 500
+    assert st["critic_updates"] == 500 - 12 + 1
+    assert 1.0 <= st["critic_cond_min"] <= st["critic_cond_max"] < 1e4
+    assert 0.0 <= st["final_weight_change"] < 1e-6
+    assert not st["frozen"] and st["diverged_step"] == -1
+
+
+def test_tanh_saturated_cost_is_used_and_tends_to_the_quadratic_one():
+    # W(u) = 2 r a (u atanh(u/a) + a/2 ln(1 - u^2/a^2)) = r u^2 (1 + O(u^2/a^2)) and the greedy
+    # -a tanh(v / (2 a r)) = -v / (2 r) (1 + O(v^2/a^2)): the learned weights differ from the
+    # quadratic cost's by O(1/a^2) (measured 6.5e-6 at a = 100, 6.5e-4 at a = 10)
+    quad = _three_state().run([0.5, -0.5, 0.3], 300, 0, W_A0=W_A0_3)
+    diff = {}
+    for a in (2.0, 10.0, 100.0):
+        res = _three_state(TanhSaturatedCost(np.eye(3), 1.0, [a])).run(
+            [0.5, -0.5, 0.3], 300, 0, W_A0=W_A0_3)
+        assert res.status is Status.SUCCESS
+        diff[a] = max(np.abs(res.W_c - quad.W_c).max(), np.abs(res.W_A - quad.W_A).max())
+    assert 50 < diff[10.0] / diff[100.0] < 200  # the 1/a^2 rate
+    assert diff[2.0] > 1e-2  # the saturation changes the solution where it is active
+    # the numba kernel covers the quadratic cost only, and says so
+    reg = OnlineRegulator(online_example1(), TanhSaturatedCost(np.eye(2), 1.0, [5.0]),
+                          PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5), backend="numba")
+    with pytest.raises(InvalidParameterError, match="tanh-saturated cost needs backend='numpy'"):
+        reg.run([0.1, 0.2], 10, 0, W_A0=WA0)
+
+
+def test_update_is_pure_and_data_carries_the_excitation():
+    reg = _three_state(excitation="both", noise_std=0.01)
+    for mode in ("raise", "freeze"):
+        reg_m = reg.with_options(on_divergence=mode)
+        st = reg_m.init([[0.5, -0.5, 0.3], [0.1, 0.2, -0.3]], W_A0=W_A0_3)
+        for k in range(15):  # past the buffer fill, so the critic and actor update too
+            before = {f: np.copy(getattr(st, f)) for f in ("x", "W_c", "W_A", "X", "Y", "E_c",
+                                                            "diverged", "diverged_step")}
+            data = OnlineRegulatorData(noise=np.full((2, 1), 0.01),
+                                       reset=np.zeros((2, 3)) if k == 9 else None)
+            new = reg_m.update(st, data)
+            for f, v in before.items():
+                np.testing.assert_array_equal(getattr(st, f), v, err_msg=f"{mode}: {f}")
+            assert new.k == st.k + 1 and new.last is not None
+            if k == 9:
+                np.testing.assert_array_equal(new.x, 0.0)  # the reset replaced x_{k+1}
+                assert not np.array_equal(new.last.x_next, 0.0)
+            st = new
+        assert st.critic_updates == 15 - 12 + 1
+    with pytest.raises(InvalidParameterError, match="data must be an OnlineRegulatorData"):
+        reg.update(reg.init([0.1, 0.2, 0.3]), {"noise": None})
+
+
+def test_raise_with_throw_false_returns_the_batch_before_the_divergence():
+    reg = example1_learner(OnlineRegulatorOptions(excitation="none"))
+    W_A0 = np.stack([WA0, initial_actor_weights([-3, -3], 12)])  # learner 1 is unstable
+    res = reg.run([[0.5, 0.5], [1.0, 1.0]], 500, 0, W_A0=W_A0, throw=False)
+    assert res.status is Status.DIVERGED and not res.converged
+    assert res.message.startswith(f"online regulator diverged at step {res.n_iter + 1}")
+    assert "learner(s) (1,)" in res.message
+    assert 0 < res.n_iter < 500
+    np.testing.assert_array_equal(res.diverged, [False, True])
+    np.testing.assert_array_equal(res.diverged_step, [-1, res.n_iter + 1])
+    assert res.states.shape == (res.n_iter + 1, 2, 2) and res.inputs.shape[0] == res.n_iter
+    assert np.all(np.abs(res.states) <= reg.options.state_bound)
+    np.testing.assert_array_equal(res.states[-1], res.final_state.x)
+    assert res.learner(1).status is Status.DIVERGED
+    # the healthy learner stopped with the batch: it carries the batch's status and message
+    assert res.learner(0).status is Status.DIVERGED and "learner (0,)" in res.learner(0).message
+    with pytest.raises(DivergenceError, match="learner\\(s\\) \\(1,\\)"):
+        reg.run([[0.5, 0.5], [1.0, 1.0]], 500, 0, W_A0=W_A0)
+
+
+def test_singular_critic_solve_freezes_only_that_learner():
+    # learner 0 sits at the origin without excitation: dphi = 0, X_k = 0 is singular and the
+    # LU solve of (26) fails for it alone
+    reg = OnlineRegulator(SYS, COST, QuadraticBasis(2), PolynomialBasis(2, (1,)),
+                          solver="solve", excitation="none", on_divergence="freeze")
+    x0 = np.array([[0.0, 0.0], [0.9, -0.7]])
+    res = reg.run(x0, 30, 0, W_A0=[[0.5], [1.4]])
+    assert res.status is Status.SUCCESS and res.n_diverged == 1
+    np.testing.assert_array_equal(res.diverged, [True, False])
+    assert res.diverged_step[0] == 3  # the first critic update, j = L = 3
+    assert "X_k^T is singular" in res.diagnostics[0]
+    one = reg.run(x0[1], 30, 0, W_A0=[[0.5], [1.4]])
+    np.testing.assert_array_equal(res.W_c[1], one.W_c)
+    np.testing.assert_array_equal(res.W_A[1], one.W_A)
+    # with "raise" the singular solve stops the run with a message that says so
+    with pytest.raises(DivergenceError, match="X_k\\^T is singular or not finite in update"):
+        reg.with_options(on_divergence="raise").run(x0, 30, 0, W_A0=[[0.5], [1.4]])
+    with pytest.raises(DivergenceError, match="singular"):
+        critic_update(np.zeros((2, 3, 3)), np.ones((2, 3)), np.ones((2, 3)), 0.5,
+                      solver="solve")
+
+
+def test_critic_lstsq_is_numpys_pinv_and_reports_the_condition():
+    rng = np.random.default_rng(8)
+    X = rng.normal(size=(5, 15, 15)) * np.logspace(0, -12, 15)[:, None]  # graded rows
+    Y, E = rng.normal(size=(5, 15)), rng.normal(size=(5, 15))
+    W = critic_update(X, Y, E, 0.3, rcond=1e-7)
+    ref = np.einsum("...lj,...j->...l", np.linalg.pinv(np.swapaxes(X, -1, -2), rtol=1e-7),
+                    0.3 * E - Y)
+    np.testing.assert_array_equal(W, ref)  # the same operations as numpy's pinv
+
+
+def test_policy_value_batches_and_learner():
+    reg = _three_state()
+    x0 = np.array([[0.5, -0.5, 0.3], [-0.2, 0.4, 0.8]])
+    res = reg.run(x0, 60, [1, np.random.default_rng(2)], W_A0=W_A0_3)
+    assert res.batch_shape == (2,)
+    x = np.random.default_rng(0).uniform(-1, 1, (2, 3))
+    sig, phi = res.actor_basis(x), res.critic_basis(x)
+    for b in range(2):
+        one = res.learner(b)
+        assert one.batch_shape == () and one.status is Status.SUCCESS
+        np.testing.assert_array_equal(one.W_A, res.W_A[b])
+        np.testing.assert_array_equal(one.states, res.states[:, b])
+        np.testing.assert_allclose(res.policy(x)[b], sig[b] @ res.W_A[b], rtol=1e-14)
+        np.testing.assert_allclose(res.value(x)[b], phi[b] @ res.W_c[b], rtol=1e-14)
+        np.testing.assert_allclose(one.policy(x), sig @ res.W_A[b], rtol=1e-14)
+        # a learner of the batch is the same as its single run with the same generator
+        single = reg.run(x0[b], 60, [1, 2][b], W_A0=W_A0_3)
+        np.testing.assert_allclose(one.W_A, single.W_A, rtol=0, atol=1e-12)
+    assert res.policy(x[0]).shape == (2, 1)  # one state, every learner's control
+    # the batched policy runs every learner's closed loop from its own initial state
+    traj = simulate(ThreeStatePlant(), res.policy, x, 10)
+    for b in range(2):
+        ref = simulate(ThreeStatePlant(), res.learner(b).policy, x[b], 10)
+        np.testing.assert_allclose(traj.states[:, b], ref.states, rtol=1e-13)
+    with pytest.raises(NotAvailableError, match="learner\\(index\\)"):
+        res.to_casadi()
+    for bad in (2, (0, 0), -3):
+        with pytest.raises(InvalidParameterError, match="index"):
+            res.learner(bad)
+
+
+def test_rng_and_options_are_explicit():
+    reg = _three_state(excitation="both", noise_std=0.01)
+    a = reg.run([0.5, -0.5, 0.3], 40, 7, W_A0=W_A0_3)
+    b = reg.run([0.5, -0.5, 0.3], 40, np.random.default_rng(7), W_A0=W_A0_3)
+    np.testing.assert_array_equal(a.W_c_hist, b.W_c_hist)
+    for bad in (None, 1.5, "seed", -1):
+        with pytest.raises(InvalidParameterError, match="rng"):
+            reg.run([0.5, -0.5, 0.3], 5, bad, W_A0=W_A0_3)
+    with pytest.raises(ShapeError, match="rng must be one Generator"):
+        reg.run([[0.5, -0.5, 0.3]] * 2, 5, [1, 2, 3], W_A0=W_A0_3)
+    # options as keywords or options=, never a mapping; unknown names are refused
+    assert _three_state(alpha_a=0.2).options.alpha_a == 0.2
+    base = OnlineRegulatorOptions(alpha_a=0.3)
+    reg2 = OnlineRegulator(ThreeStatePlant(), QuadraticCost(np.eye(3), 1.0), QuadraticBasis(3),
+                           PolynomialBasis(3, (1,)), options=base, j=12)
+    assert (reg2.options.alpha_a, reg2.options.j) == (0.3, 12)
+    with pytest.raises(UnknownOptionError, match="alpha_q"):
+        _three_state(alpha_q=0.1)
+    with pytest.raises(InvalidParameterError, match="pass the fields as keywords"):
+        OnlineRegulator(SYS, COST, QuadraticBasis(2), PolynomialBasis(2, (1,)),
+                        options={"alpha_a": 0.2})
+    with pytest.raises(InvalidParameterError, match="reset_low must be < reset_high"):
+        OnlineRegulatorOptions(reset_low=1.0, reset_high=1.0)
+    with pytest.raises(InvalidParameterError, match="n_steps"):
+        reg.run([0.5, -0.5, 0.3], 2.5, 0)
+    with pytest.raises(InvalidParameterError, match="cost must be"):
+        OnlineRegulator(SYS, np.eye(2), QuadraticBasis(2), PolynomialBasis(2, (1,)))
+    with pytest.raises(InvalidParameterError, match="actor_basis must be"):
+        OnlineRegulator(SYS, COST, QuadraticBasis(2), lambda x: x)
+    # with_options keeps the default g (the numba backend needs it)
+    assert example1_learner().with_options(alpha_a=0.2)._default_g
