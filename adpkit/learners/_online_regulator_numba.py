@@ -30,7 +30,7 @@ import numpy as np
 try:
     import numba
 except ImportError:  # the optional extra 'fast' (or 'test') is not installed
-    numba = None
+    numba = None  # type: ignore[assignment]
 
 
 def _njit(**flags: Any) -> Callable[[Callable[..., Any]], Any]:

@@ -90,6 +90,7 @@ from adpkit._validation import as_float_array, check_last_axis
 from adpkit.bases.base import Basis
 from adpkit.costs.base import StateQuadraticCost
 from adpkit.costs.quadratic import QuadraticCost
+from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import (
     DivergenceError,
     InvalidParameterError,
@@ -107,6 +108,7 @@ GFunction = Callable[[FloatArray], FloatArray]
 Excitation = Literal["reset", "noise", "both", "none"]
 Solver = Literal["lstsq", "solve", "ridge"]
 RNG = np.random.Generator | int
+Cost = QuadraticCost | TanhSaturatedCost
 
 
 @dataclass(frozen=True)
@@ -331,7 +333,7 @@ class OnlineRegulatorResult(Solution):
         """J^(x) = W_c^T phi(x) (21) with the final critic weights; x (..., n) -> (...)."""
         return np.einsum("...l,...l->...", self.critic_basis(x), self.W_c)
 
-    def learner(self, index: int | tuple[int, ...]) -> OnlineRegulatorResult:
+    def learner(self, index: int | np.integer | tuple[int, ...]) -> OnlineRegulatorResult:
         """Learner ``index`` of the batch as a result of its own.
 
         Its status is DIVERGED with its diagnostic when it diverged, the batch's when the batch
@@ -456,7 +458,7 @@ class OnlineRegulator:
     def __init__(
         self,
         system: DiscreteTimeSystem,
-        cost: StateQuadraticCost,
+        cost: Cost,
         critic_basis: Basis,
         actor_basis: Basis,
         *,
@@ -468,7 +470,8 @@ class OnlineRegulator:
             raise InvalidParameterError(
                 f"system must be a DiscreteTimeSystem, got {type(system).__name__}"
             )
-        if not isinstance(cost, StateQuadraticCost):
+        if not (isinstance(cost, StateQuadraticCost)
+                and callable(getattr(cost, "greedy_control", None))):
             raise InvalidParameterError(
                 "cost must be a QuadraticCost or TanhSaturatedCost (a StateQuadraticCost with "
                 f"greedy_control), got {type(cost).__name__}"

@@ -1,9 +1,13 @@
 """dierks2012_online_regulation_nonlinear: S0-06 example 2 vs offline HDP and the linearized
 DARE (generic quick/full checks: test_all_experiments.py)."""
 
+import dataclasses
+
 import numpy as np
 
 from adpkit import PolynomialBasis
+from adpkit.learners.online_regulator import OnlineRegulatorOptions
+from adpkit.reproductions.base import get_experiment
 from adpkit.simulate import simulate
 from adpkit.systems.jagannathan import DierksOnlineNonlinear
 
@@ -41,3 +45,12 @@ def test_quick_metrics(quick_run):
                   len(a["u_online"]))
     np.testing.assert_allclose(tr.states, a["traj_online"], rtol=1e-12, atol=1e-14)
     assert np.all(a["diverged_step"][~a["diverged"]] == -1)
+
+
+def test_config_nests_the_regulator_options():
+    cfg = get_experiment("dierks2012_online_regulation_nonlinear").make_config(
+        quick=True, overrides={"regulator.reset_every": "5"})
+    assert cfg.regulator == OnlineRegulatorOptions(reset_low=-0.5, reset_high=0.5,
+                                                   on_divergence="freeze", reset_every=5)
+    names = {f.name for f in dataclasses.fields(cfg)}
+    assert not names & set(OnlineRegulatorOptions.field_names())
