@@ -704,9 +704,8 @@ class OnlineRegulator:
             else:
                 with np.errstate(invalid="ignore"):
                     big = float(np.max(np.abs(arr[i])))
-                reason = f"max |{what}| = {big:.3g} exceeds {bound:g} (or is not finite)"
-            diagnostics.append(f"learner {idx} diverged at step {state.k + 1}: {reason}; "
-                               f"frozen at step {state.k}")
+                reason = _bound_reason(what, big, bound)
+            diagnostics.append(_frozen_diagnostic(idx, state.k + 1, reason))
             div[b], step[b] = True, state.k + 1
         info: list[FloatArray | None] = []
         out_parts = (s.info.u, s.info.r, s.info.x_next, s.info.e_a, s.info.critic_cond)
@@ -758,11 +757,8 @@ class OnlineRegulator:
             with np.errstate(invalid="ignore"):
                 big = float(np.max(np.abs(arr))) if arr.size else 0.0
             who = f" (learner(s) {_indices(bad)})" if n_batch else ""
-            raise _LearnerDivergence(
-                f"online regulator diverged at step {k}: max |{what}| = {big:.3g} exceeds "
-                f"{bound:g} (or is not finite){who}; check that the initial actor is "
-                "stabilizing, j >= L and the excitation (seed-spec III notes 1-2), or lower "
-                "alpha_a", bad)
+            raise _LearnerDivergence(_raise_message(k, _bound_reason(what, big, bound) + who),
+                                     bad)
 
     # -------------------------------------------------------------------- run
     def draw_excitation(
@@ -965,23 +961,16 @@ class OnlineRegulator:
                  3: ("actor weights", opt.weight_bound)}
         bad = np.flatnonzero(step > 0)
         bad = bad[np.argsort(step[bad], kind="stable")]
-        failure = None
-        if bad.size and opt.on_divergence == "raise":
-            b0 = int(bad[0])
-            what_b, bound = names[int(what[b0])]
-            failure = (
-                f"online regulator diverged at step {int(step[b0])}: max |{what_b}| = "
-                f"{val[b0]:.3g} exceeds {bound:g} (or is not finite); check that the initial "
-                "actor is stabilizing, j >= L and the excitation (seed-spec III notes 1-2), "
-                "or lower alpha_a")
+        failure: str | None = None
         diagnostics = []
         for b in bad:
             what_b, bound = names[int(what[b])]
+            reason = _bound_reason(what_b, float(val[b]), bound)
             idx = tuple(int(v) for v in np.unravel_index(int(b), batch)) if batch else ()
-            diagnostics.append(
-                f"learner {idx} diverged at step {int(step[b])}: max |{what_b}| = "
-                f"{val[b]:.3g} exceeds {bound:g} (or is not finite); frozen at step "
-                f"{int(step[b]) - 1}")
+            if failure is None and opt.on_divergence == "raise":  # the first to diverge
+                who = f" (learner(s) {idx})" if batch else ""
+                failure = _raise_message(int(step[b]), reason + who)
+            diagnostics.append(_frozen_diagnostic(idx, int(step[b]), reason))
         final = OnlineRegulatorState(
             T, xf.reshape(state.x.shape), Wcf.reshape(state.W_c.shape),
             WAf.reshape(state.W_A.shape), Xf.reshape(state.X.shape), Yf.reshape(state.Y.shape),
@@ -1025,6 +1014,22 @@ class OnlineRegulator:
         return OnlineRegulator(self.system, self.cost, self.phi, self.sigma,
                                g=None if self._default_g else self.g,
                                options=self.options.replace(**changes))
+
+
+def _bound_reason(what: str, big: float, bound: float) -> str:
+    return f"max |{what}| = {big:.3g} exceeds {bound:g} (or is not finite)"
+
+
+def _raise_message(step: int, reason: str) -> str:
+    """The DivergenceError message of ``on_divergence="raise"``."""
+    return (f"online regulator diverged at step {step}: {reason}; check that the initial actor "
+            "is stabilizing, j >= L and the excitation (seed-spec III notes 1-2), or lower "
+            "alpha_a")
+
+
+def _frozen_diagnostic(idx: tuple[int, ...], step: int, reason: str) -> str:
+    """The diagnostic of a learner frozen by ``on_divergence="freeze"``."""
+    return f"learner {idx} diverged at step {step}: {reason}; frozen at step {step - 1}"
 
 
 def _bad_rows(a: FloatArray, n_batch: int, bound: float) -> np.ndarray:
