@@ -608,12 +608,15 @@ class OnlineRegulator:
         x_next = self.system.step(x, u)
         r = self.cost.stage(x, u)  # r_k
         dphi = self.phi(x_next) - self.phi(x)  # dphi_k
+        x_actor = x_next  # x_{k+1} of the actor update (30)
         if check:
             self._check(k + 1, x_next, nb, "state", opt.state_bound)
         else:
             bad_x = _bad_rows(x_next, nb, opt.state_bound)
-            if bad_x.any():
+            if bad_x.any():  # these learners are frozen by the caller; keep the others' solve
+                # and actor update finite (the cost's Cholesky solve refuses NaN)
                 dphi = np.where(bad_x[..., None], 0.0, dphi)
+                x_actor = np.where(bad_x[..., None], x, x_next)
         # (24): Y_k, X_k with the newest transition in column 0
         X = np.concatenate([dphi[..., :, None], Xb[..., :, :-1]], axis=-1)
         Y = np.concatenate([r[..., None], Yb[..., :-1]], axis=-1)
@@ -637,7 +640,7 @@ class OnlineRegulator:
                 bad_c = ~np.all(np.isfinite(W_c), axis=-1)
                 if bad_c.any():
                     W_c_actor = np.where(bad_c[..., None], 0.0, W_c)
-            W_A, e_a = self.actor_update(W_A, x, x_next, W_c_actor, sig=sig)
+            W_A, e_a = self.actor_update(W_A, x, x_actor, W_c_actor, sig=sig)
             if check:
                 self._check(k + 1, W_A, nb, "actor weights", opt.weight_bound)
         E_c = Y + np.einsum("...l,...lj->...j", W_c, X)  # E_{c,k+1} (25)

@@ -639,3 +639,37 @@ def test_rng_and_options_are_explicit():
         OnlineRegulator(SYS, COST, QuadraticBasis(2), lambda x: x)
     # with_options keeps the default g (the numba backend needs it)
     assert example1_learner().with_options(alpha_a=0.2)._default_g
+
+
+class BreaksAbove2(DiscreteTimeSystem):
+    """x1+ = 0.9 x1 + 0.1 x2, x2+ = 0.8 x2 + u, undefined (NaN) once x2 > 2 (written here)."""
+
+    n_states, n_inputs = 2, 1
+
+    def f(self, x):
+        x = np.asarray(x, dtype=float)
+        y = x @ np.array([[0.9, 0.1], [0.0, 0.8]]).T
+        return np.where(x[..., 1:] > 2.0, np.nan, y)
+
+    def g(self, x):
+        return np.broadcast_to(np.array([[0.0], [1.0]]), np.shape(x)[:-1] + (2, 1))
+
+
+def test_a_nan_state_after_the_critic_starts_freezes_only_that_learner():
+    # learner 1 applies u = 1.5 x2 (x2 grows ~2.3-fold per step): x_4 is NaN, after the first
+    # critic update at step 3; its NaN must not reach the others' solve or actor update
+    reg = OnlineRegulator(BreaksAbove2(), COST, QuadraticBasis(2), PolynomialBasis(2, (1,)),
+                          excitation="none", on_divergence="freeze")
+    x0 = np.array([[0.5, -0.4], [0.0, 0.3]])
+    W_A0 = np.array([[[0.0], [-0.2]], [[0.0], [1.5]]])
+    res = reg.run(x0, 20, 0, W_A0=W_A0)
+    np.testing.assert_array_equal(res.diverged_step, [-1, 4])
+    assert "max |state| = nan" in res.diagnostics[0]
+    # learner 0 goes on as its single run: to the rounding of the stacked vs the single SVD,
+    # amplified by cond(X_k) (up to 7e7 without excitation: ~cond * eps = 1.5e-8 relative)
+    one = reg.run(x0[0], 20, 0, W_A0=W_A0[0])
+    assert one.stats["critic_cond_max"] < 1e8
+    np.testing.assert_allclose(res.W_c_hist[:, 0], one.W_c_hist, rtol=1e-7, atol=0)
+    np.testing.assert_allclose(res.W_A_hist[:, 0], one.W_A_hist, rtol=0, atol=1e-10)
+    with pytest.raises(DivergenceError, match="step 4: max \\|state\\| = nan"):
+        reg.with_options(on_divergence="raise").run(x0, 20, 0, W_A0=W_A0)
