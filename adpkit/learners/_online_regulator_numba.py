@@ -235,19 +235,16 @@ def run_kernel(A, Bm, Q, R, M, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_ev
                 for l_ in range(L):
                     if abs(Wcn[l_]) > bc or Wcn[l_] != Wcn[l_]:
                         bc = abs(Wcn[l_])
-                if not (bc <= weight_bound):
-                    div_step[b], div_what[b], div_val[b] = k + 1, 2, bc
-                    X[:, :] = Xp
-                    Y[:] = Yp
-                    dw = 0.0
-                    break
                 ba = 0.0
                 for l_ in range(La):
                     for q in range(m):
                         if abs(WAn[l_, q]) > ba or WAn[l_, q] != WAn[l_, q]:
                             ba = abs(WAn[l_, q])
-                if not (ba <= weight_bound):
-                    div_step[b], div_what[b], div_val[b] = k + 1, 3, ba
+                if not (bc <= weight_bound and ba <= weight_bound):  # the critic is named first
+                    critic_bad = not (bc <= weight_bound)
+                    div_step[b] = k + 1
+                    div_what[b] = 2 if critic_bad else 3
+                    div_val[b] = bc if critic_bad else ba
                     X[:, :] = Xp
                     Y[:] = Yp
                     dw = 0.0
