@@ -73,7 +73,7 @@ from adpkit.errors import (
     ShapeError,
 )
 from adpkit.options import Options, option, resolve_options
-from adpkit.oracles.riccati import spectral_radius
+from adpkit.oracles.riccati import _uncontrollable_modes, spectral_radius
 from adpkit.solution import Solution, Status, finish, status_of
 from adpkit.systems.base import DiscreteTimeSystem
 from adpkit.systems.linear import as_linear_dt
@@ -356,10 +356,18 @@ def collect_transitions(
         x_next = np.asarray(system.step(x, u), dtype=float)
         big = np.max(np.abs(x_next)) if x_next.size else 0.0
         if not np.isfinite(big) or big > divergence_bound:
+            if T == 1:  # one step from |x| <= state_scale cannot run away: the gain is large
+                why = (
+                    f"one step of the policy from states of scale {s:g} (max |u| = "
+                    f"{float(np.max(np.abs(u))):.3g}) reached it, so the policy's gain is large; "
+                    "if that is the problem's true scale (e.g. a weakly actuated mode), raise "
+                    "divergence_bound or rescale the states and inputs"
+                )
+            else:
+                why = "is the policy stabilizing? use reset_every=1 for one-step data"
             raise DivergenceError(
                 f"data collection diverged: max |x| = {big:.3g} exceeds divergence_bound "
-                f"{divergence_bound:.3g} at step {t + 1} of {T} (is the policy stabilizing? "
-                "use reset_every=1 for one-step data)"
+                f"{divergence_bound:.3g} at step {t + 1} of {T} ({why})"
             )
         X[t], U[t], Xn[t] = x, u, x_next
         x = x_next
@@ -503,6 +511,26 @@ def q_evaluate_lstsq(
     return _q_evaluate(data, cost, K, rank_rtol)[0]
 
 
+def _fit_model(
+    data: Transitions, B: FloatArray | None, rank_rtol: float | None
+) -> tuple[FloatArray, FloatArray, float]:
+    """(A_hat, B_hat, condition) by least squares on a batch (see :func:`closed_loop_estimate`)."""
+    n = data.x.shape[1]
+    hint = "the batch does not excite every state" + (" and input" if B is None else "")
+    if B is None:
+        fit = full_rank_lstsq(
+            np.concatenate([data.x, data.u], axis=1), data.x_next,
+            what="closed-loop estimate ([A B] from the last batch)", rtol=rank_rtol, hint=hint,
+        )
+        AB = fit.w.T
+        return AB[:, :n], AB[:, n:], fit.condition
+    fit = full_rank_lstsq(
+        data.x, data.x_next - data.u @ B.T,
+        what="closed-loop estimate (A from the last batch)", rtol=rank_rtol, hint=hint,
+    )
+    return fit.w.T, B, fit.condition
+
+
 def closed_loop_estimate(
     data: Transitions, K: ArrayLike, B: ArrayLike | None = None, *, rank_rtol: float | None = None
 ) -> tuple[FloatArray, float]:
@@ -521,22 +549,9 @@ def closed_loop_estimate(
         raise InvalidParameterError(f"data must be Transitions, got {type(data).__name__}")
     n, m = data.x.shape[1], data.u.shape[1]
     K = as_matrix("K", K, (m, n))
-    hint = "the batch does not excite every state" + (" and input" if B is None else "")
-    if B is None:
-        fit = full_rank_lstsq(
-            np.concatenate([data.x, data.u], axis=1), data.x_next,
-            what="closed-loop estimate ([A B] from the last batch)", rtol=rank_rtol, hint=hint,
-        )
-        AB = fit.w.T
-        A_hat, B_hat = AB[:, :n], AB[:, n:]
-    else:
-        B_hat = as_matrix("B", B, (n, m))
-        fit = full_rank_lstsq(
-            data.x, data.x_next - data.u @ B_hat.T,
-            what="closed-loop estimate (A from the last batch)", rtol=rank_rtol, hint=hint,
-        )
-        A_hat = fit.w.T
-    return np.asarray(A_hat - B_hat @ K, dtype=float), fit.condition
+    B_known = None if B is None else as_matrix("B", B, (n, m))
+    A_hat, B_hat, cond = _fit_model(data, B_known, rank_rtol)
+    return np.asarray(A_hat - B_hat @ K, dtype=float), cond
 
 
 # ---------------------------------------------------------------------------------------------
@@ -580,23 +595,103 @@ def _greedy(cost: QuadraticCost, B: FloatArray, P: FloatArray, A: FloatArray) ->
     return np.asarray(np.linalg.solve(cost.R + B.T @ P @ B, B.T @ P @ A), dtype=float)
 
 
-def _check_value(P: FloatArray, opts: LQROptions, j: int, what: str) -> None:
-    big = float(np.max(np.abs(P)))
-    if not np.isfinite(big) or big > opts.value_bound:
-        raise DivergenceError(
-            f"{what} diverged at iteration {j}: max |P_ij| = {big:.3g} exceeds value_bound "
-            f"{opts.value_bound:.3g} (is (A, B) stabilizable?)"
+#: modes of a model fit to data with |lambda| >= 1 - this count as unstable (rounding of the fit)
+_FIT_MARGIN = 1e-8
+
+
+def _stabilizability(
+    A: FloatArray, B: FloatArray, source: str, margin: float = 1e-12
+) -> tuple[bool, str]:
+    """(stabilizable, phrase): the PBH test rank [A - lam I, B] = n on every |lam| >= 1 - margin.
+
+    The oracles' scale-aware test (:mod:`adpkit.oracles.riccati`: B balanced to |A|), on the
+    model or on A_hat (B_hat) fit to measured transitions (``source`` says which; a fit gets
+    the margin :data:`_FIT_MARGIN`).
+    """
+    bad = _uncontrollable_modes(A, B, lambda ev: np.abs(ev) >= 1 - margin)
+    if bad:
+        return False, (
+            f"(A, B) is not stabilizable (PBH test on {source}): unstable mode(s) "
+            f"{np.round(bad, 6).tolist()} cannot be moved by B, so no gain stabilizes the plant "
+            "and the cost of every policy is unbounded"
         )
+    return True, f"(A, B) is stabilizable (PBH test on {source})"
 
 
-def _check_evaluated(P: FloatArray, j: int, what: str) -> None:
+#: what a check that failed may say about stabilizability: () -> (stabilizable, phrase) or None
+Diagnosis = Callable[[], "tuple[bool, str] | None"]
+
+
+def _model_diagnosis(A: FloatArray, B: FloatArray) -> Diagnosis:
+    return lambda: _stabilizability(A, B, "the model")
+
+
+def _data_diagnosis(
+    trace: _Trace, B: FloatArray | None, rank_rtol: float | None
+) -> Diagnosis:
+    """PBH on the model fit to the last batch (A_hat with B known, else [A_hat B_hat])."""
+
+    def diagnose() -> tuple[bool, str] | None:
+        if trace.data is None:
+            return None
+        try:
+            A_hat, B_hat, _ = _fit_model(trace.data, B, rank_rtol)
+        except InsufficientExcitationError:
+            return None
+        where = "A_hat fit to the last batch" if B is not None else "[A_hat B_hat] fit to it"
+        return _stabilizability(A_hat, B_hat, where, _FIT_MARGIN)
+
+    return diagnose
+
+
+def _check_value(
+    P: FloatArray, opts: LQROptions, j: int, what: str, diagnose: Diagnosis,
+    P_prev: FloatArray | None = None,
+) -> None:
+    """DivergenceError when max |P_ij| > value_bound (or non-finite), saying what is likely.
+
+    The bound is absolute, so a valid but badly scaled problem (a weakly actuated unstable mode:
+    B = [1e-7; 1] gives P ~ 1e14) exceeds it as well as a non-stabilizable one; the PBH test
+    on the model (or on the model fit to the data) tells the two apart.
+    """
+    big = float(np.max(np.abs(P)))
+    if np.isfinite(big) and big <= opts.value_bound:
+        return
+    growth = ""
+    if P_prev is not None and np.isfinite(big):
+        prev = float(np.max(np.abs(P_prev)))
+        if prev > 0:
+            growth = f" (max |P_ij| grew by a factor {big / prev:.3g} in this iteration)"
+    verdict = diagnose()
+    if verdict is not None and not verdict[0]:
+        hint = verdict[1]
+    else:
+        hint = (
+            (verdict[1] + ", so " if verdict is not None else "if (A, B) is stabilizable, ")
+            + "the problem may simply be badly scaled: its value function can be larger than "
+            "value_bound (raise LQROptions.value_bound, e.g. value_bound=1e16, or rescale the "
+            "states and inputs so that P is of order one)"
+        )
+    raise DivergenceError(
+        f"{what} stopped at iteration {j}: max |P_ij| = {big:.3g} exceeds value_bound "
+        f"{opts.value_bound:.3g}{growth}; {hint}"
+    )
+
+
+def _check_evaluated(P: FloatArray, j: int, what: str, diagnose: Diagnosis) -> None:
     """The cost of a stabilizing policy is PSD (Q + K^T R K >= 0); a non-PSD P means K_j is not."""
     lo = float(np.linalg.eigvalsh(0.5 * (P + P.T)).min())
     if lo < -1e-8 * max(1.0, float(np.max(np.abs(P)))):
         raise NotStabilizingError(
             f"{what}: the evaluated cost of K_{j} has a negative eigenvalue {lo:.4g}, so K_{j} "
-            "is not stabilizing (PI needs an admissible K0)"
+            "is not stabilizing (PI needs an admissible K0)" + _unstabilizable(diagnose)
         )
+
+
+def _unstabilizable(diagnose: Diagnosis) -> str:
+    """'; <PBH phrase>' when the diagnosis finds (A, B) not stabilizable, else ''."""
+    verdict = diagnose()
+    return f"; {verdict[1]}" if verdict is not None and not verdict[0] else ""
 
 
 def _check_admissible(A: FloatArray, B: FloatArray, K: FloatArray) -> None:
@@ -605,7 +700,35 @@ def _check_admissible(A: FloatArray, B: FloatArray, K: FloatArray) -> None:
         raise NotStabilizingError(
             f"K0 is not stabilizing: spectral radius of A - B K0 is {rho:.6g} (must be < 1); "
             "policy iteration needs an admissible initial policy"
+            + _unstabilizable(_model_diagnosis(A, B))
         )
+
+
+def _evaluation_failed(
+    data: Transitions, K: FloatArray, B: FloatArray | None,
+    rank_rtol: float | None, j: int, what: str, diagnose: Diagnosis,
+) -> NotStabilizingError | None:
+    """Why an on-policy evaluation regressor is rank deficient, when it is not the excitation.
+
+    The evaluation equation (17) (and its Q form) is the Lyapunov equation of the closed loop
+    M = A - B K_j in least-squares form; its operator P -> P - M^T P M is singular when two
+    eigenvalues of M have lambda_i lambda_j = 1, which happens for a non-stabilizing K_j (e.g.
+    any K on a non-stabilizable pair with an unstable mode of modulus 1) however rich the data.
+    When the closed loop fit to the same batch has spectral radius >= 1, that is the error
+    (NotStabilizingError, with the PBH verdict); else None (the data lack excitation).
+    """
+    try:
+        M, _ = closed_loop_estimate(data, K, B, rank_rtol=rank_rtol)
+    except InsufficientExcitationError:
+        return None
+    rho = spectral_radius(M)
+    if rho < 1.0 - _FIT_MARGIN:
+        return None
+    return NotStabilizingError(
+        f"{what}: K_{j} is not stabilizing: the closed loop fit to the batch has spectral "
+        f"radius {rho:.6g} (>= 1), so the evaluation regressor is rank deficient however "
+        "exciting the data are (this is not a lack of excitation)" + _unstabilizable(diagnose)
+    )
 
 
 def _n_per_iter(opts: LQROptions, unknowns: int) -> int:
@@ -687,13 +810,20 @@ def _run(
         n_iter = len(trace.Ps)
         rho = _closed_loop(trace, A, B, opts.rank_rtol, stats)
         where = f"spectral radius of {stats['spectral_radius_of']} is {rho:.6g}"
+        unstabilizable = ""
+        model = A is not None and B is not None
+        if rho >= 1.0 - (0.0 if model else _FIT_MARGIN):  # PBH says when no gain exists
+            unstabilizable = _unstabilizable(
+                _model_diagnosis(A, B) if A is not None and B is not None
+                else _data_diagnosis(trace, B, opts.rank_rtol)
+            )
         if converged and rho >= 1.0:  # finish() raises it as NotStabilizingError when throw
             status = Status.NOT_STABILIZING
             message = (
                 f"{what}: converged in {n_iter} iterations, but the final gain is not "
-                f"stabilizing: {where} (>= 1); a non-stabilizing solution of the Riccati "
-                "equation (is (A, Q^(1/2)) detectable? an unstable mode that Q does not see is "
-                "left alone)"
+                f"stabilizing: {where} (>= 1)" + (unstabilizable or (
+                    "; a non-stabilizing solution of the Riccati equation (is (A, Q^(1/2)) "
+                    "detectable? an unstable mode that Q does not see is left alone)"))
             )
         elif converged:
             status = Status.SUCCESS
@@ -706,7 +836,7 @@ def _run(
             message = (
                 f"{what}: not converged after {n_iter} iterations (max_iter): relative change "
                 f"in P {trace.change:.2e} > tol {opts.tol:g}; {where}"
-                + (" (not stabilizing)" if rho >= 1.0 else "")
+                + (" (not stabilizing)" if rho >= 1.0 else "") + unstabilizable
             )
     except _FAILURES as exc:
         if throw:
@@ -772,6 +902,9 @@ def _pi_vi(
         B = _input_matrix(system)
         ex = opts.exploration or Exploration()
         N = _n_per_iter(opts, minimal_samples(n))
+    diagnose = (
+        _data_diagnosis(trace, B, opts.rank_rtol) if A is None else _model_diagnosis(A, B)
+    )
 
     def loop() -> bool:
         K = trace.Ks[-1]
@@ -786,7 +919,7 @@ def _pi_vi(
                 else:  # (19) model based: the Riccati difference equation
                     P = Q + K.T @ R @ K + Acl.T @ P_old @ Acl
                 P = 0.5 * (P + P.T)
-                _check_value(P, opts, j, name.replace("_", " "))
+                _check_value(P, opts, j, name.replace("_", " "), diagnose, P_old)
                 K = _greedy(cost, B, P, A)  # (18) / (20)
             else:
                 data = collect_transitions(
@@ -795,13 +928,22 @@ def _pi_vi(
                 trace.n_samples += N
                 trace.data = data
                 if pi:
-                    P, cond = _evaluate(data, cost, opts.rank_rtol)  # (17)
+                    try:
+                        P, cond = _evaluate(data, cost, opts.rank_rtol)  # (17)
+                    except InsufficientExcitationError as exc:
+                        err = _evaluation_failed(
+                            data, K, B, opts.rank_rtol, j, "policy iteration (data)",
+                            diagnose,
+                        )
+                        if err is None:
+                            raise
+                        raise err from exc
                 else:
                     P, cond = _value_update(data, cost, P_old, opts.rank_rtol)  # (19)
                 trace.condition("value_step", cond)
-                _check_value(P, opts, j, name.replace("_", " "))
+                _check_value(P, opts, j, name.replace("_", " "), diagnose, P_old)
                 if pi:
-                    _check_evaluated(P, j, "policy iteration (data)")
+                    _check_evaluated(P, j, "policy iteration (data)", diagnose)
                 K, cond = _improve(data, cost, B, P, opts.rank_rtol)  # (18) / (20)
                 trace.condition("improvement", cond)
             P_old = P
@@ -925,6 +1067,7 @@ def actor_critic(
     ex = opts.exploration or Exploration(reset_every=10)
     N = _n_per_iter(opts, L)
     trace = _Trace([K0])
+    diagnose = _data_diagnosis(trace, B, opts.rank_rtol)
 
     def loop() -> bool:
         K = K0
@@ -959,6 +1102,12 @@ def actor_critic(
                     )
                 except InsufficientExcitationError as exc:
                     if len(chunks) >= opts.max_period_chunks:
+                        trace.data = data
+                        err = _evaluation_failed(
+                            data, K, B, opts.rank_rtol, j, "actor-critic", diagnose
+                        )
+                        if err is not None:
+                            raise err from exc
                         raise InsufficientExcitationError(
                             f"{exc}; after {len(chunks)} chunk(s) of {N} samples (add excitation: "
                             "more frequent state resets, larger max_period_chunks)"
@@ -979,8 +1128,9 @@ def actor_critic(
             p = sla.solve_triangular(Rz[:L, :L], Rz[:L, L])
             P = basis.P_from_weights(p)
             trace.data = data
-            _check_value(P, opts, j, "actor-critic")
-            _check_evaluated(P, j, "actor-critic")
+            P_prev = trace.Ps[-1] if trace.Ps else None
+            _check_value(P, opts, j, "actor-critic", diagnose, P_prev)
+            _check_evaluated(P, j, "actor-critic", diagnose)
             K, cond = _improve(data, cost, B, P, opts.rank_rtol)  # actor update
             trace.condition("improvement", cond)
             if trace.record(P, K, opts.tol):
@@ -1021,6 +1171,7 @@ def q_learning(
     ex = opts.exploration or Exploration(probe_std=1.0)
     N = _n_per_iter(opts, minimal_samples(n, m))
     trace = _Trace([K0])
+    diagnose = _data_diagnosis(trace, None, opts.rank_rtol)
 
     def loop() -> bool:
         K = K0
@@ -1030,13 +1181,21 @@ def q_learning(
             )
             trace.n_samples += N
             trace.data = data
-            H, cond = _q_evaluate(data, cost, K, opts.rank_rtol)
+            try:
+                H, cond = _q_evaluate(data, cost, K, opts.rank_rtol)
+            except InsufficientExcitationError as exc:
+                err = _evaluation_failed(data, K, None, opts.rank_rtol, j, "Q-learning",
+                                         diagnose)
+                if err is None:
+                    raise
+                raise err from exc
             trace.condition("value_step", cond)
             T = np.vstack([np.eye(n), -K])
             P = T.T @ H @ T
             P = 0.5 * (P + P.T)
-            _check_value(P, opts, j, "Q-learning")
-            _check_evaluated(P, j, "Q-learning")
+            P_prev = trace.Ps[-1] if trace.Ps else None
+            _check_value(P, opts, j, "Q-learning", diagnose, P_prev)
+            _check_evaluated(P, j, "Q-learning", diagnose)
             Huu, Hux = H[n:, n:], H[n:, :n]
             K = np.asarray(np.linalg.solve(Huu, Hux), dtype=float)  # K_{j+1} = H_uu^{-1} H_ux
             trace.H = H
