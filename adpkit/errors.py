@@ -86,6 +86,11 @@ class DetectabilityWarning(UserWarning):
     stabilizing feedbacks only."""
 
 
+class ModelScaleWarning(UserWarning):
+    """A fitted model is far beyond the scale of its data (exploding, near-cancelling weights, or
+    predictions much larger than the states), so results computed on it are unreliable or slow."""
+
+
 def missing_dependency(package: str, extra: str) -> MissingDependencyError:
     """Build the error raised when optional ``package`` (pip extra ``extra``) is absent."""
     return MissingDependencyError(

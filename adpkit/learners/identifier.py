@@ -60,6 +60,7 @@ hidden layer is its own), so the laws are not batched over several identifiers.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Literal
@@ -75,6 +76,7 @@ from adpkit.errors import (
     DivergenceError,
     InsufficientExcitationError,
     InvalidParameterError,
+    ModelScaleWarning,
     ShapeError,
 )
 from adpkit.options import Options, option, resolve_options
@@ -100,6 +102,14 @@ class IdentifierOptions(Options):
         updated again); :meth:`NNIdentifier.fit` ends with status DIVERGED either way
     rank_rtol : relative singular-value cut-off of the ``method="lstsq"`` regressor (the rule
         of :mod:`adpkit._linalg`; None: max(T, L) eps)
+    ridge : ``method="lstsq"`` only: Tikhonov term rho >= 0 of
+        min_w (1/T) sum_k ||x_{k+1} - w^T sigma(z_k)||^2 + rho ||w||_F^2 (0: plain least
+        squares). A small rho (e.g. 1e-8) keeps the weights of nearly collinear features (many
+        small-scale units) from cancelling at sizes of 1e4-1e6; rho > 0 with ``method="lms"``
+        is refused.
+    max_weight_amplification : a fit whose weight amplification (``stats``:
+        ||w||_2 max_k ||sigma(z_k)||_2 / max_k ||x_{k+1}||, about 1-10 for a fit that does not
+        cancel) exceeds this warns :class:`~adpkit.errors.ModelScaleWarning`
     """
 
     alpha_s: float = option(0.09, gt=0)
@@ -109,6 +119,8 @@ class IdentifierOptions(Options):
     divergence_bound: float = option(1e6, gt=0)
     on_divergence: Literal["raise", "freeze"] = "raise"
     rank_rtol: float | None = option(None, gt=0, lt=1)
+    ridge: float = option(0.0, ge=0)
+    max_weight_amplification: float = option(1e3, gt=0)
 
 
 @dataclass(frozen=True)
@@ -148,7 +160,8 @@ class IdentifierFit(Solution):
     lam : (K + 1,) lambda_k
     lyapunov : (K + 1,) L_k of eq. (10) with the given ideal weights (lambda* = 0), or None
     status, message, n_iter (K), stats (``error_first``: mean ||x_tilde|| of the first
-        min(100, K) updates, ``error_last_pass``: mean over the last pass, ``lambda_final``;
+        min(100, K) updates, ``error_last_pass``: mean over the last pass, ``lambda_final``,
+        ``weight_norm`` ||w_hat||_F and ``weight_amplification`` (:class:`IdentifierOptions`);
         for ``method="lstsq"`` also ``condition``, the regressor's condition number)
     """
 
@@ -190,6 +203,19 @@ class IdentifiedModel:
     def g_hat(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
         """Estimate of g(x) (eq. 11), shape (..., n, m)."""
         return self.identifier.g_hat(self.W, x, u)
+
+    def amplification(self, x: ArrayLike, u: ArrayLike) -> float:
+        """Cancellation factor of the predictions at (x, u): max |w|^T |sigma(z)| / max |x_hat|.
+
+        The largest sum of the absolute terms of x_hat_i = sum_l w_li sigma_l(z) over the points,
+        relative to the largest prediction: about 1 when the terms do not cancel; c means the
+        rounding error of a prediction is ~ c eps |x_hat| (eps = 2.2e-16), so a model with
+        c ~ 1e4-1e6 is rough at the scale a Newton line search resolves (:func:`adpkit.hdp`
+        checks it before iterating).
+        """
+        S = self.identifier.basis(self.identifier._z(x, u))
+        terms = float(np.max(np.abs(S) @ np.abs(self.W)))
+        return terms / max(float(np.max(np.abs(S @ self.W))), 1e-300)
 
 
 class NNIdentifier:
@@ -379,7 +405,12 @@ class NNIdentifier:
         initial ``state`` only supplies lambda and k, ``n_epochs`` must be 1 and ``lyapunov``
         is None. The regressor must have full column rank (the rule of :mod:`adpkit._linalg`,
         option ``rank_rtol``): nearly collinear features (many small-scale units) give status
-        NOT_EXCITED (InsufficientExcitationError when ``throw``).
+        NOT_EXCITED (InsufficientExcitationError when ``throw``), unless the option ``ridge``
+        regularizes the fit.
+
+        Either method: a fit whose weights are far beyond the data's scale (weight
+        amplification above ``max_weight_amplification``) warns ModelScaleWarning; the norm and
+        the amplification are in ``stats``.
         """
         X = as_float_array("X", X, ndim=2)
         U = as_float_array("U", U, ndim=2)
@@ -395,13 +426,46 @@ class NNIdentifier:
         if isinstance(n_epochs, bool) or int(n_epochs) != n_epochs or int(n_epochs) < 1:
             raise InvalidParameterError(f"n_epochs must be an integer >= 1, got {n_epochs!r}")
         check_option("method", method, ("lms", "lstsq"))
+        if method == "lms" and self.options.ridge > 0:
+            raise InvalidParameterError(
+                f"IdentifierOptions.ridge = {self.options.ridge:g} applies to method='lstsq' "
+                "only; the LMS rule (8) has no ridge term"
+            )
         st = self.init() if state is None else state
         S = self.basis(np.concatenate([X, U], axis=1))  # sigma(z_k) for all k, batched
         if method == "lstsq":
             fit = self._fit_lstsq(S, Xn, st, int(n_epochs), throw)
         else:
             fit = self._fit_lms(X, Xn, S, st, int(n_epochs), W_ideal, throw)
+        if fit.status is not Status.NOT_EXCITED:
+            self._check_scale(fit, S, Xn)
         return finish(fit, throw)
+
+    def _check_scale(self, fit: IdentifierFit, S: FloatArray, Xn: FloatArray) -> None:
+        """Record ||w||_F and the weight amplification; warn when it is beyond the bound.
+
+        amplification = ||w||_2 max_k ||sigma(z_k)||_2 / max_k ||x_{k+1}||: the largest
+        prediction the weights could give on the data's features, relative to the largest
+        state. A fit without cancellation has it near 1 (at most sqrt(L) for spread weights);
+        1e4-1e6 means huge weights of opposite signs cancelling on the data, so the model
+        amplifies every feature error off the data (and HDP on it needs many more model calls).
+        """
+        W = fit.state.W
+        amp = (float(np.linalg.norm(W, 2)) * float(np.max(np.linalg.norm(S, axis=1)))
+               / max(float(np.max(np.linalg.norm(Xn, axis=1))), 1e-300))
+        fit.stats["weight_norm"] = float(np.linalg.norm(W))
+        fit.stats["weight_amplification"] = amp
+        bound = self.options.max_weight_amplification
+        if np.isfinite(amp) and amp > bound:
+            warnings.warn(
+                f"identifier fit: the weights are far beyond the data's scale: ||w||_F = "
+                f"{fit.stats['weight_norm']:.3g}, amplification ||w||_2 max||sigma|| / "
+                f"max||x_next|| = {amp:.3g} > max_weight_amplification {bound:g} (nearly "
+                "collinear features fitted by cancelling weights; the model amplifies errors "
+                "off the data and HDP on it is slow): use IdentifierOptions(ridge=1e-8) with "
+                "method='lstsq', fewer hidden units or a larger input scale",
+                ModelScaleWarning, stacklevel=3,
+            )
 
     #: the learner protocol's name for :meth:`fit`
     run = fit
@@ -472,9 +536,15 @@ class NNIdentifier:
             raise InvalidParameterError(
                 f"method='lstsq' is one batch solve; n_epochs must be 1, got {n_epochs}"
             )
-        hint = "record more (or more varied) data, use fewer hidden units, or method='lms'"
+        hint = ("record more (or more varied) data, use fewer hidden units, a ridge term "
+                "(IdentifierOptions.ridge), or method='lms'")
+        rho = self.options.ridge
+        A, b = S, Xn
+        if rho > 0:  # (1/T) ||S w - X||^2 + rho ||w||^2 = (1/T) ||[S; sqrt(T rho) I] w - [X; 0]||^2
+            A = np.vstack([S, np.sqrt(T * rho) * np.eye(L)])
+            b = np.vstack([Xn, np.zeros((L, self.n_states))])
         try:
-            ls = full_rank_lstsq(S, Xn, what="identifier method='lstsq'",
+            ls = full_rank_lstsq(A, b, what="identifier method='lstsq'",
                                  rtol=self.options.rank_rtol, hint=hint)
         except InsufficientExcitationError as exc:
             if throw:
@@ -493,8 +563,10 @@ class NNIdentifier:
         return IdentifierFit(
             identifier=self, state=final, x_tilde=xts, error_norm=errs,
             lam=np.full(T + 1, st.lam), lyapunov=None, status=Status.SUCCESS,
-            message=(f"batch least squares over {T} samples (condition {ls.condition:.3g}); "
-                     f"max one-step residual {float(errs.max()):.3g}"),
+            message=(f"batch least squares over {T} samples"
+                     + (f" with ridge {rho:g}" if rho > 0 else "")
+                     + f" (condition {ls.condition:.3g}); max one-step residual "
+                     f"{float(errs.max()):.3g}"),
             n_iter=T, stats=stats,
         )
 

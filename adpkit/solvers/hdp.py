@@ -49,6 +49,7 @@ Shapes: training states (N, n); phi (N, L_V); sigma (N, L_A); W_V (L_V,); W_A (L
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -65,6 +66,7 @@ from adpkit.errors import (
     DivergenceError,
     InsufficientExcitationError,
     InvalidParameterError,
+    ModelScaleWarning,
     ShapeError,
 )
 from adpkit.options import Options, option, resolve_options
@@ -104,6 +106,12 @@ class HDPOptions(Options):
     rank_rtol : relative singular-value cut-off of the critic and actor regressors (the rule of
         :mod:`adpkit._linalg`: rank = #{s_i > rank_rtol s_1} of the column-equilibrated
         regressor; None: max(N, L) eps). A rank below the number of weights is NOT_EXCITED.
+    max_model_scale : a model that is not a DiscreteTimeSystem (an identified model) is checked
+        before iterating: one-step predictions on the training states beyond this many times
+        the scale of states and inputs warn ModelScaleWarning (``stats["model_scale_ratio"]``).
+    max_model_amplification : for a model with an ``amplification(x, u)`` method (the
+        identifier's): a cancellation factor of its predictions beyond this warns
+        ModelScaleWarning (``stats["model_amplification"]``; see :func:`_check_model_scale`).
     """
 
     max_iter: int = option(300, ge=1)
@@ -118,6 +126,8 @@ class HDPOptions(Options):
     divergence_bound: float = option(1e12, gt=0)
     actor_interpolation: bool = True
     rank_rtol: float | None = option(None, gt=0, lt=1)
+    max_model_scale: float = option(10.0, gt=0)
+    max_model_amplification: float = option(1e3, gt=0)
 
     def _validate(self) -> None:
         if self.n_grid == 1:
@@ -149,7 +159,12 @@ class HDPSolution(Solution):
         iteration; 0 for ``actor="gradient"``, which has no pointwise targets),
         ``final_change`` (max |dW_V| of the last iteration), ``min_value`` (min_k V(x_k)),
         ``critic_condition`` and ``actor_condition`` (condition numbers of the equilibrated
-        regressors; NaN where not formed)
+        regressors; NaN where not formed), the work done: ``model_calls`` and
+        ``model_jacobian_calls`` (calls of F and G, each batched over states),
+        ``model_points`` ((x, u) pairs F evaluated), ``newton_iterations`` (of the pointwise
+        minimization, summed over iterations), and for a model that is not a
+        DiscreteTimeSystem ``model_scale_ratio`` / ``model_amplification``
+        (:class:`HDPOptions`)
     """
 
     W_V: FloatArray
@@ -179,9 +194,16 @@ class HDPSolution(Solution):
 
 
 class _Model:
-    """F(x, u) and G(x, u) = dF/du from a DT system or from an identified model."""
+    """F(x, u) and G(x, u) = dF/du from a DT system or from an identified model.
+
+    Counts its calls (``calls_F``, ``calls_G``) and the (x, u) pairs F evaluated (``points``),
+    which :func:`hdp` reports in ``stats``.
+    """
 
     def __init__(self, model: Any) -> None:
+        self.calls_F = self.calls_G = self.points = 0
+        amp = getattr(model, "amplification", None)
+        self.amplification = amp if callable(amp) else None
         self.system = model if isinstance(model, DiscreteTimeSystem) else None
         if self.system is None:
             step = getattr(model, "x_next", None) or getattr(model, "predict", None)
@@ -201,12 +223,15 @@ class _Model:
 
     def F(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """x_{k+1} = F(x, u), batched."""
+        self.calls_F += 1
+        self.points += int(np.prod(np.broadcast_shapes(x.shape[:-1], u.shape[:-1])))
         if self.system is not None:
             return self.system.step(x, u)
         return self._step(x, u)  # type: ignore[no-any-return]
 
     def G(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """dF/du (..., n, m): g(x) of a control-affine system, else the model's g_hat(x, u)."""
+        self.calls_G += 1
         if self.system is not None:
             return np.broadcast_to(self.system.g(x), x.shape[:-1] + (self.n, self.m))
         return self._g_hat(x, u)  # type: ignore[no-any-return]
@@ -317,9 +342,18 @@ def hdp(
 
     W_V_hist, W_A_hist = [W_V.copy()], [W_A.copy()]
     stats: dict[str, Any] = {"critic_condition": float("nan"), "actor_condition": float("nan"),
-                             "final_change": float("nan"), "actor_fit_residual": 0.0}
+                             "final_change": float("nan"), "actor_fit_residual": 0.0,
+                             "newton_iterations": 0}
+    if mdl.system is None:
+        _check_model_scale(mdl, X, lo_u, hi_u, opts, stats)
+
+    def record_calls() -> None:
+        stats["model_calls"] = mdl.calls_F
+        stats["model_jacobian_calls"] = mdl.calls_G
+        stats["model_points"] = mdl.points
 
     def solution(status: Status, message: str) -> HDPSolution:
+        record_calls()
         return HDPSolution(
             W_V=W_V_hist[-1], W_A=W_A_hist[-1], W_V_history=np.array(W_V_hist),
             W_A_history=np.array(W_A_hist), critic_basis=critic_basis,
@@ -339,8 +373,9 @@ def hdp(
         for i in progress(range(1, opts.max_iter + 1), total=opts.max_iter, desc="HDP"):
             if Sig_pinv is not None:
                 U0 = np.clip(Sig @ W_A, lo_u, hi_u)
-                U_star = _bounded_argmin(mdl, cost, critic_basis, W_V, X, Qx, U0, lo_u, hi_u,
-                                         opts)
+                U_star, newton = _bounded_argmin(mdl, cost, critic_basis, W_V, X, Qx, U0, lo_u,
+                                                 hi_u, opts)
+                stats["newton_iterations"] += newton
                 W_A = Sig_pinv @ U_star
                 stats["actor_fit_residual"] = float(np.max(np.abs(Sig @ W_A - U_star)))
             else:
@@ -409,6 +444,61 @@ def _initial(name: str, value: ArrayLike | None, shape: tuple[int, ...],
     return W.reshape(shape)
 
 
+def _check_model_scale(
+    mdl: _Model, X: FloatArray, lo: FloatArray, hi: FloatArray, opts: HDPOptions,
+    stats: dict[str, Any],
+) -> None:
+    """Check an identified model's scale before iterating; warn ModelScaleWarning if it is bad.
+
+    Over the training states and u in {lo, 0, hi} (0 clipped to the box):
+
+    - ``stats["model_scale_ratio"]`` r = max |F(x_k, u)| / (max |x_k| + max |u|): a model
+      x_{k+1} = f(x) + g(x) u with moderate f, g has r of order one; above
+      ``opts.max_model_scale`` its predictions leave the region it describes.
+    - ``stats["model_amplification"]`` (models with an ``amplification(x, u)`` method, e.g.
+      :class:`~adpkit.learners.identifier.IdentifiedModel`): the cancellation factor c of its
+      predictions. Their rounding error is ~ c eps |F|, so with c above
+      ``opts.max_model_amplification`` the objective of the pointwise minimization is rough at
+      the scale its backtracking line search resolves (relative 1e-14), and Newton takes its
+      full budget of steps and halvings: measured 45 times the model calls of a well-scaled
+      identifier (an lstsq identifier with weights ~ 3e4, c ~ 2.5e4).
+    """
+    N, m = X.shape[0], lo.shape[0]
+    big, amp = 0.0, 0.0
+    for u in (lo, np.clip(np.zeros(m), lo, hi), hi):
+        U = np.broadcast_to(u, (N, m))
+        F = np.asarray(mdl.F(X, U), dtype=float)
+        big = max(big, float(np.max(np.abs(F))) if np.all(np.isfinite(F)) else np.inf)
+        if mdl.amplification is not None:
+            amp = max(amp, float(mdl.amplification(X, U)))
+    scale = float(np.max(np.abs(X))) + float(max(np.max(np.abs(lo)), np.max(np.abs(hi))))
+    ratio = big / max(scale, 1e-300)
+    stats["model_scale_ratio"] = ratio
+    problems = []
+    if not ratio <= opts.max_model_scale:
+        problems.append(
+            f"its one-step predictions reach max |F(x, u)| = {big:.3g}, {ratio:.3g} times the "
+            f"scale of the states and inputs ({scale:.3g}; max_model_scale "
+            f"{opts.max_model_scale:g})"
+        )
+    if mdl.amplification is not None:
+        stats["model_amplification"] = amp
+        if not amp <= opts.max_model_amplification:
+            problems.append(
+                f"its predictions cancel terms {amp:.3g} times larger than themselves "
+                f"(max_model_amplification {opts.max_model_amplification:g}), so they carry "
+                f"rounding noise ~ {amp * np.finfo(float).eps:.1e} relative"
+            )
+    if problems:
+        warnings.warn(
+            "hdp: the model is badly scaled: " + "; ".join(problems) + ". HDP on it may take "
+            "many more model calls (stats['model_calls']) and its answer is unreliable; refit "
+            "the model (e.g. an identifier with IdentifierOptions(ridge=1e-8), fewer units or "
+            "a larger input scale) or rescale the problem",
+            ModelScaleWarning, stacklevel=3,
+        )
+
+
 #: relative step of the central differences of the Newton Hessian in :func:`_bounded_argmin`
 _FD_STEP = 1e-5
 
@@ -451,13 +541,13 @@ def _objective_gradient(
 def _bounded_argmin(
     mdl: _Model, cost: Any, critic: Basis, W_V: FloatArray, X: FloatArray, Qx: FloatArray,
     U0: FloatArray, lo: FloatArray, hi: FloatArray, opts: HDPOptions,
-) -> FloatArray:
+) -> tuple[FloatArray, int]:
     """Batched argmin_{lo <= u <= hi} Q(x) + W(u) + V(F(x, u)) (III notes 3 and 5).
 
     For m = 1 (and ``n_grid >= 2``) the start is the best of ``n_grid`` points of [lo, hi] and
     the previous actor output ``U0``; then projected Newton steps (Hessian by central
     differences of the analytic gradient, made positive definite) with backtracking, so J never
-    increases.
+    increases. Returns the minimizers and the number of Newton iterations taken.
     """
     N, m = U0.shape
 
@@ -478,7 +568,9 @@ def _bounded_argmin(
         Ju = np.where(better, Jb, Ju)
     R_min = float(np.linalg.eigvalsh(cost.R)[0])
     eye = np.eye(m)
+    done = 0
     for _ in range(opts.newton_iter):
+        done += 1
         grad = _objective_gradient(mdl, cost, critic, W_V, X, U)
         h = _FD_STEP * (1.0 + np.abs(U))
         H = np.empty((N, m, m))
@@ -508,7 +600,7 @@ def _bounded_argmin(
         U = U_new
         if moved <= 1e-13 * (1.0 + float(np.max(np.abs(U)))):
             break
-    return U
+    return U, done
 
 
 def _gradient_actor(
