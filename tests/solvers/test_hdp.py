@@ -98,8 +98,8 @@ def test_bounded_argmin_matches_scipy_pointwise():
     X = np.random.default_rng(1).uniform(-0.5, 0.5, (25, 2))
     Qx = COST.state_cost(X)
     lo, hi = np.array([-2.0]), np.array([2.0])
-    U = _bounded_argmin(_Model(sys), COST, CRITIC, W_V, X, Qx, np.zeros((25, 1)), lo, hi,
-                        res.options)
+    U, _ = _bounded_argmin(_Model(sys), COST, CRITIC, W_V, X, Qx, np.zeros((25, 1)), lo, hi,
+                           res.options)
     for k in range(len(X)):
         def J(u, x=X[k]):
             return float(x @ x + u * u + CRITIC.value(W_V, sys.step(x, [u])))
@@ -396,8 +396,8 @@ def test_tanh_saturated_cost_is_accepted():
     mdl = _Model(PEND)
     lo, hi = _u_box(None, X, 1, sat)
     assert 0.29 < hi[0] < 0.3 and lo[0] == -hi[0]
-    U = _bounded_argmin(mdl, sat, P_CRITIC, res.W_V, X, sat.state_cost(X),
-                        np.clip(res.policy(X), lo, hi), lo, hi, res.options)
+    U, _ = _bounded_argmin(mdl, sat, P_CRITIC, res.W_V, X, sat.state_cost(X),
+                           np.clip(res.policy(X), lo, hi), lo, hi, res.options)
     for k in range(0, len(X), 7):
         def J(u, x=X[k]):
             return float(sat.stage(x, [u]) + P_CRITIC.value(res.W_V, PEND.step(x, [u])))
@@ -480,3 +480,33 @@ def test_identified_model_is_picklable_savable_and_solves_alike(tmp_path):
     for m in (loaded, again):
         r = hdp(m, COST, CRITIC, ACTOR, X, **kw)
         np.testing.assert_array_equal(r.W_V_history, ref.W_V_history)
+
+
+# --- issue 9: raw errors from hdp's data arguments (fixed on main; regression tests) -----------
+
+
+@pytest.mark.parametrize("empty", [np.zeros((0, 2)), [], np.zeros((0,)), [[]]],
+                         ids=["(0, 2)", "[]", "(0,)", "[[]]"])
+def test_issue9_hdp_empty_state_set_is_a_clear_error(empty):
+    with pytest.raises((InvalidParameterError, ShapeError), match="training_states"):
+        hdp(offline_example1(), COST, CRITIC, ACTOR, empty)
+    with pytest.raises((InvalidParameterError, ShapeError), match="training_states"):
+        hdp(offline_example1(), COST, CRITIC, ACTOR, empty, throw=False)
+
+
+@pytest.mark.parametrize("name, value", [
+    ("W_V0", np.zeros(14)), ("W_V0", np.zeros(16)), ("W_V0", np.zeros((15, 2))),
+    ("W_V0", 1.0), ("W_A0", np.zeros(11)), ("W_A0", np.zeros((12, 2))),
+], ids=["W_V0 (14,)", "W_V0 (16,)", "W_V0 (15, 2)", "W_V0 scalar", "W_A0 (11,)",
+        "W_A0 (12, 2)"])
+def test_issue9_hdp_initial_weights_of_the_wrong_size_are_shape_errors(name, value):
+    with pytest.raises(ShapeError, match=rf"{name} must have shape"):
+        hdp(offline_example1(), COST, CRITIC, ACTOR, mesh(per_axis=5), throw=False,
+            **{name: value})
+
+
+def test_hdp_known_dynamics_records_model_calls_without_a_scale_check():
+    res = hdp(offline_example1(), COST, CRITIC, ACTOR, mesh(per_axis=7), max_iter=2, throw=False)
+    assert res.stats["model_calls"] > 0 and res.stats["model_jacobian_calls"] > 0
+    assert res.stats["newton_iterations"] > 0
+    assert "model_scale_ratio" not in res.stats  # a DiscreteTimeSystem is not checked
