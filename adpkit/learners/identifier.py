@@ -43,7 +43,11 @@ features within 3e-4 in every case; the robust term and C_s have no measurable e
 scale makes the linear directions slow (eigenvalues ~ n_hidden scale^2), which more hidden units
 compensate: the experiments use 100 units at scale 0.03 (alpha_s ||sigma||^2 <= 0.13, so the
 Lyapunov condition below holds). ``fit(..., method="lstsq")`` gives the untruncated fit for users
-with a recorded batch; it is not the paper's method.
+with a recorded batch; it is not the paper's method. Untruncated, nearly collinear features are
+fitted by huge cancelling weights (30 units at scale 0.1 on example 2: ||w|| ~ 3e4), which a
+``ridge`` term (IdentifierOptions) prevents; every fit records ``weight_norm`` and
+``weight_amplification`` in its stats and warns :class:`~adpkit.errors.ModelScaleWarning`
+when the amplification exceeds ``max_weight_amplification``.
 
 The hidden layer is any :class:`~adpkit.bases.Basis` on n + m inputs (normally
 :class:`~adpkit.bases.SigmoidLayerBasis`), so sigma(z) and d sigma / d z come from the basis.

@@ -44,6 +44,11 @@ exploding weights; NOT_EXCITED when a regressor is rank deficient (the rule of
 Bellman residual is finite, and V(x) >= -1e-8 max(1, max V) (the running cost is >= 0, so every
 VI iterate from V_0 = 0 and its limit are >= 0, eq. 16); a failed check gives INACCURATE.
 
+Model scale: a model that is not a DiscreteTimeSystem (an identified one) is checked before
+iterating: predictions far beyond the scale of states and inputs, or (for models with an
+``amplification`` method) predictions that cancel much larger terms, warn
+:class:`~adpkit.errors.ModelScaleWarning`; ``stats`` count the model calls.
+
 Shapes: training states (N, n); phi (N, L_V); sigma (N, L_A); W_V (L_V,); W_A (L_A, m).
 """
 

@@ -40,6 +40,14 @@ solvers estimate from their last batch of transitions: A by least squares on
 x_{k+1} - B u_k = A x_k (B known), or [A B] on x_{k+1} = A x_k + B u_k (Q-learning, which
 knows neither; its probing makes [x; u] exciting). A radius >= 1 gives status NOT_STABILIZING.
 
+What a failure says. ``value_bound`` is absolute, so a valid but badly scaled problem (a
+weakly actuated unstable mode, B = [1e-7; 1]: P ~ 1e14) exceeds it like a non-stabilizable one;
+the refusal runs the PBH test (the oracles' scale-aware one) on the model, or on the model fit
+to the last batch, and names value_bound and bad scaling, or the modes B cannot move. The
+evaluation regressor of (17) (and of the Q form) is rank deficient for a closed loop with
+lambda_i lambda_j = 1 however rich the data; when the closed loop fit to the batch is unstable
+that is NOT_STABILIZING (with the PBH verdict), not a lack of excitation.
+
 Results and ``throw`` (:mod:`adpkit.solution`): failures inside the iteration (DivergenceError,
 InsufficientExcitationError, NotStabilizingError, a non-stabilizing K0 of PI included) raise with
 ``throw=True``; with ``throw=False`` they return an :class:`LQRResult` with the matching status,

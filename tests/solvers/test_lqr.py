@@ -177,7 +177,10 @@ def test_ill_conditioned_problem_is_not_reported_as_success():
     P_ref = sla.solve_discrete_are(A, B, np.eye(n), np.eye(m))
     assert np.linalg.cond(P_ref) > 1e4
     system, cost = DiscreteLinearSystem(A, B), QuadraticCost(np.eye(n), np.eye(m))
-    K0 = dare(A, B, np.eye(n), 10.0 * np.eye(m)).K
+    # K0 from scipy directly: the scale-aware oracles.dare rounds this K0 differently (9e-9),
+    # and from that K0 the same data iteration happens to meet tol after 394 iterations
+    P0 = sla.solve_discrete_are(A, B, np.eye(n), 10.0 * np.eye(m))
+    K0 = np.linalg.solve(10.0 * np.eye(m) + B.T @ P0 @ B, B.T @ P0 @ A)
     # the library's rank rule (rtol = max(N, L) eps) fits the data, but the iterates never
     # settle to tol: MAX_ITER, with the regressor's conditioning in stats
     res = policy_iteration(system, cost, K0, method="data", rng=0, throw=False)
