@@ -442,11 +442,11 @@ class NNIdentifier:
         else:
             fit = self._fit_lms(X, Xn, S, st, int(n_epochs), W_ideal, throw)
         if fit.status is not Status.NOT_EXCITED:
-            self._check_scale(fit, S, Xn)
+            fit = replace(fit, stats={**fit.stats, **self._check_scale(fit.state.W, S, Xn)})
         return finish(fit, throw)
 
-    def _check_scale(self, fit: IdentifierFit, S: FloatArray, Xn: FloatArray) -> None:
-        """Record ||w||_F and the weight amplification; warn when it is beyond the bound.
+    def _check_scale(self, W: FloatArray, S: FloatArray, Xn: FloatArray) -> dict[str, float]:
+        """``weight_norm`` ||w||_F and ``weight_amplification``; warn when beyond the bound.
 
         amplification = ||w||_2 max_k ||sigma(z_k)||_2 / max_k ||x_{k+1}||: the largest
         prediction the weights could give on the data's features, relative to the largest
@@ -454,22 +454,21 @@ class NNIdentifier:
         1e4-1e6 means huge weights of opposite signs cancelling on the data, so the model
         amplifies every feature error off the data (and HDP on it needs many more model calls).
         """
-        W = fit.state.W
         amp = (float(np.linalg.norm(W, 2)) * float(np.max(np.linalg.norm(S, axis=1)))
                / max(float(np.max(np.linalg.norm(Xn, axis=1))), 1e-300))
-        fit.stats["weight_norm"] = float(np.linalg.norm(W))
-        fit.stats["weight_amplification"] = amp
+        norm = float(np.linalg.norm(W))
         bound = self.options.max_weight_amplification
         if np.isfinite(amp) and amp > bound:
             warnings.warn(
                 f"identifier fit: the weights are far beyond the data's scale: ||w||_F = "
-                f"{fit.stats['weight_norm']:.3g}, amplification ||w||_2 max||sigma|| / "
+                f"{norm:.3g}, amplification ||w||_2 max||sigma|| / "
                 f"max||x_next|| = {amp:.3g} > max_weight_amplification {bound:g} (nearly "
                 "collinear features fitted by cancelling weights; the model amplifies errors "
                 "off the data and HDP on it is slow): use IdentifierOptions(ridge=1e-8) with "
                 "method='lstsq', fewer hidden units or a larger input scale",
                 ModelScaleWarning, stacklevel=3,
             )
+        return {"weight_norm": norm, "weight_amplification": amp}
 
     #: the learner protocol's name for :meth:`fit`
     run = fit
