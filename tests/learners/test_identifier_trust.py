@@ -131,3 +131,22 @@ def test_hdp_warns_on_model_predictions_far_beyond_the_states():
         res = hdp(_BlowUpModel(), COST, CRITIC, ACTOR, mesh(), max_iter=1, throw=False)
     assert res.stats["model_scale_ratio"] > res.options.max_model_scale
     assert "model_amplification" not in res.stats  # it has no amplification method
+
+
+def test_hdp_on_an_identified_model_shows_progress(monkeypatch, capsys):
+    # the outer loop runs through adpkit._progress (a tqdm bar on stderr when enabled)
+    import adpkit.solvers.hdp as hdp_module
+    from adpkit._progress import progress
+
+    calls = []
+
+    def recording(iterable, total=None, desc="", enabled=None):
+        calls.append((total, desc))
+        return progress(iterable, total=total, desc=desc, enabled=True)
+
+    monkeypatch.setattr(hdp_module, "progress", recording)
+    model = _fit(10, 1.0).model()
+    res = hdp(model, COST, CRITIC, ACTOR, mesh(), max_iter=3, throw=False)
+    assert res.status is Status.MAX_ITER
+    assert calls == [(3, "HDP")]
+    assert "HDP" in capsys.readouterr().err
