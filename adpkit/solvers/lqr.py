@@ -686,10 +686,16 @@ def _check_value(
     )
 
 
+def _is_indefinite(P: FloatArray) -> bool:
+    """A negative eigenvalue beyond rounding: no stabilizing policy has it (Q + K^T R K >= 0)."""
+    lo = float(np.linalg.eigvalsh(0.5 * (P + P.T)).min())
+    return lo < -1e-8 * max(1.0, float(np.max(np.abs(P))))
+
+
 def _check_evaluated(P: FloatArray, j: int, what: str, diagnose: Diagnosis) -> None:
     """The cost of a stabilizing policy is PSD (Q + K^T R K >= 0); a non-PSD P means K_j is not."""
-    lo = float(np.linalg.eigvalsh(0.5 * (P + P.T)).min())
-    if lo < -1e-8 * max(1.0, float(np.max(np.abs(P)))):
+    if _is_indefinite(P):
+        lo = float(np.linalg.eigvalsh(0.5 * (P + P.T)).min())
         raise NotStabilizingError(
             f"{what}: the evaluated cost of K_{j} has a negative eigenvalue {lo:.4g}, so K_{j} "
             "is not stabilizing (PI needs an admissible K0)" + _unstabilizable(diagnose)
@@ -1121,19 +1127,29 @@ def actor_critic(
                             "more frequent state resets, larger max_period_chunks)"
                         ) from exc
                     continue
+                # critic: recursive least squares on the TD residual, one update per
+                # transition, in square-root information form (QR update of [R_f z];
+                # S = (R_f^T R_f)^{-1} is the RLS covariance), started from the prior
+                # S_0 = rls_init I around the previous critic
+                Rz = np.zeros((L + 1, L + 1))
+                Rz[:L, :L] = np.eye(L) / np.sqrt(opts.rls_init)
+                Rz[:L, L] = Rz[:L, :L] @ p
+                for k in range(data.n_samples):
+                    Rz[L, :L], Rz[L, L] = dphi[k], r[k]
+                    Rz[:L] = np.linalg.qr(Rz, mode="r")[:L]
+                    Rz[L] = 0.0
+                p_rls = sla.solve_triangular(Rz[:L, :L], Rz[:L, L])
+                # a barely determined period (cond of the TD regressor ~1e6) lets the prior
+                # pull the RLS critic off the batch fit, so far that the evaluated cost of a
+                # stabilizing policy looks indefinite: measure another chunk instead of
+                # calling the policy non-stabilizing (issue 9: no misleading diagnosis)
+                if (_is_indefinite(basis.P_from_weights(p_rls))
+                        and not _is_indefinite(basis.P_from_weights(fit.w))
+                        and len(chunks) < opts.max_period_chunks):
+                    continue
                 trace.condition("value_step", fit.condition)
                 break
-            # critic: recursive least squares on the TD residual, one update per transition, in
-            # square-root information form (QR update of [R_f z]; S = (R_f^T R_f)^{-1} is the
-            # RLS covariance), started from the prior S_0 = rls_init I around the previous critic
-            Rz = np.zeros((L + 1, L + 1))
-            Rz[:L, :L] = np.eye(L) / np.sqrt(opts.rls_init)
-            Rz[:L, L] = Rz[:L, :L] @ p
-            for k in range(data.n_samples):
-                Rz[L, :L], Rz[L, L] = dphi[k], r[k]
-                Rz[:L] = np.linalg.qr(Rz, mode="r")[:L]
-                Rz[L] = 0.0
-            p = sla.solve_triangular(Rz[:L, :L], Rz[:L, L])
+            p = p_rls
             P = basis.P_from_weights(p)
             trace.data = data
             P_prev = trace.Ps[-1] if trace.Ps else None

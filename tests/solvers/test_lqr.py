@@ -64,15 +64,16 @@ def ex1():
     return DiscreteLinearSystem(A1, B1), QuadraticCost(np.eye(2), 1.0)
 
 
-def _all_solvers(system, cost, K0, seed):
+def _all_solvers(system, cost, K0, seed, vi_max_iter=500):
     """(name, result) for every algorithm of the module."""
     out = {}
     out["pi_model"] = policy_iteration(system, cost, K0)
     out["pi_data"] = policy_iteration(
         system, cost, K0, method="data", rng=np.random.default_rng(seed)
     )
-    out["vi_model"] = value_iteration(system, cost)
-    out["vi_data"] = value_iteration(system, cost, method="data", rng=np.random.default_rng(seed))
+    out["vi_model"] = value_iteration(system, cost, max_iter=vi_max_iter)
+    out["vi_data"] = value_iteration(system, cost, method="data", rng=np.random.default_rng(seed),
+                                     max_iter=vi_max_iter)
     out["actor_critic"] = actor_critic(system, cost, K0, rng=np.random.default_rng(seed))
     out["q_learning"] = q_learning(system, cost, K0, rng=np.random.default_rng(seed))
     return out
@@ -161,13 +162,26 @@ def test_random_systems_match_scipy_dare(n, m, seed):
     assume(np.linalg.cond(P_ref) <= 1e4)
     K_ref = np.linalg.solve(R + B.T @ P_ref @ B, B.T @ P_ref @ A)
     K0 = dare(A, B, Q, 10.0 * R).K  # stabilizing gain of a perturbed problem
+    # VI converges linearly at the rate rho(A - B K*)^2 per step: a draw with rho* = 0.98
+    # (seed 271) needs about 600 steps to tol 1e-11, past the default max_iter 500
+    rho = np.max(np.abs(np.linalg.eigvals(A - B @ K_ref)))
+    vi_max_iter = 100 + int(np.ceil(np.log(1e-13) / np.log(max(rho, 1e-3) ** 2)))
     with warnings.catch_warnings():
         warnings.simplefilter("error", ConvergenceWarning)
-        results = _all_solvers(DiscreteLinearSystem(A, B), QuadraticCost(Q, R), K0, seed)
+        results = _all_solvers(DiscreteLinearSystem(A, B), QuadraticCost(Q, R), K0, seed,
+                               vi_max_iter=max(500, vi_max_iter))
     for name, res in results.items():
         assert res.converged, name
         assert relative_error(res.P, P_ref) <= REL_TOL, (name, relative_error(res.P, P_ref))
         assert np.linalg.norm(res.K - K_ref) <= REL_TOL * max(1.0, np.linalg.norm(K_ref)), name
+
+
+@pytest.mark.parametrize(("n", "m", "seed"), [(6, 1, 270), (5, 1, 271)])
+def test_draws_the_property_test_found(n, m, seed):
+    """Hypothesis found these: actor-critic called a stabilizing K0 non-stabilizing (its RLS
+    prior pulled a barely determined period's critic indefinite; it now measures another chunk),
+    and VI needed more than 500 steps (rate rho*^2 with rho* = 0.98)."""
+    test_random_systems_match_scipy_dare.hypothesis.inner_test(n=n, m=m, seed=seed)
 
 
 def test_ill_conditioned_problem_is_not_reported_as_success():
