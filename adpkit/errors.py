@@ -86,6 +86,11 @@ class DetectabilityWarning(UserWarning):
     stabilizing feedbacks only."""
 
 
+class ExtrapolationWarning(UserWarning):
+    """States (a closed loop, a query) left the region the approximation was fitted on: there the
+    answer is an extrapolation, with no residual check behind it."""
+
+
 def missing_dependency(package: str, extra: str) -> MissingDependencyError:
     """Build the error raised when optional ``package`` (pip extra ``extra``) is absent."""
     return MissingDependencyError(

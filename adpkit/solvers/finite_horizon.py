@@ -50,8 +50,45 @@ step size collapses before t0 (section III note 4: a poor basis, mesh region, ho
 the weight ODE blow up in backward time; :class:`~adpkit.errors.BackwardEscapeError` with
 ``throw=True``, the partial solution on [t_escape, tf] with ``throw=False``); DIVERGED when the
 right-hand side is NaN or inf at w(tf) or the integrated weights are not finite (NaN in the
-problem data, not growth); SUCCESS otherwise. The HJB residual on held-out states and the
-terminal projection residual are reported in ``stats`` (no threshold).
+problem data, not growth); INACCURATE when the integrated answer fails a check below
+(:class:`~adpkit.errors.InaccurateSolutionError` with ``throw=True``); SUCCESS otherwise.
+
+What the solver checks after integrating (issue 9: it reports what it can know).
+
+- Sign. With Q >= 0 (every cost here), W(u) >= 0 (quadratic and tanh W alike) and phi >= 0,
+  the value V(x, t) = min_u (max_d) J is >= 0: every admissible input has J >= 0 (for the game,
+  d = 0 is one choice of the maximizer, so V >= min_u J(u, 0) >= 0). A negative value is
+  therefore wrong, not merely inaccurate, and is a status, not a warning: INACCURATE when
+  min V_L(x_i, t_k) < -``negative_value_tol`` x max |V_L(x_i, t_k)| over the mesh states x_i
+  and the stored times t_k (default 1e-3: the weights are integrated to rtol 1e-8, so a dip
+  of 0.1 % of the value's scale is approximation error of the sign the problem excludes, not
+  rounding). phi >= 0 is known for phi = 0 and for a PSD matrix S; a callable phi is checked
+  at the mesh and the held-out states (samples: a phi negative only between them is the
+  user's to know). When phi is not >= 0 the sign check is skipped (``stats["sign_check"]``
+  says so). Van der Pol (mu = 1) with a degree-8 even basis on
+  [-2, 2]^2 and |u| <= 1 gives V(x, 0) of -1e5 on the mesh and is INACCURATE.
+- HJB residual. INACCURATE when ``stats["hjb_residual_relative"]`` (the rms of e_L over
+  held-out states and ``n_validation_times`` times, divided by the rms of Q(x) there) exceeds
+  ``hjb_residual_tol`` (default 1: the residual is then as large as the state cost, the one
+  term of the equation fixed by the problem, so V_L does not solve the HJB even roughly; the
+  paper-scale problems here stay below 0.7). Not evaluated (no threshold) when
+  ``n_validation = 0``.
+- Terminal projection. ``projection_tol`` (default 1e-6, above rounding: phi is not in the span
+  of sigma, so V_L(x, tf) = sigma^T w(tf) differs from phi) warns
+  :class:`TerminalProjectionWarning` by default: the solution is then the exact-as-possible
+  answer for the projected terminal cost, which is often what the user wants (a quadratic basis
+  for a quartic phi), so it is not a failure by default; ``on_unrepresentable="inaccurate"``
+  makes it the status INACCURATE and ``"raise"`` an InvalidParameterError before integrating.
+- Closed loop leaving the training box. Outside the mesh's bounding box V_L is an
+  extrapolation: no residual was fitted there. Given ``x0`` states, the solver simulates the
+  NN feedback from them (:func:`adpkit.simulate_ct`) and warns
+  :class:`~adpkit.errors.ExtrapolationWarning` when a trajectory spends more than
+  ``outside_fraction_tol`` (default 0: any excursion) of [t0, tf] outside the box; the stats
+  hold ``closed_loop_outside_fraction`` (the largest over x0) and ``closed_loop_max_excess``.
+  A warning, not a status: outside the box the answer may still be right (a quadratic basis is
+  exact everywhere for an LQ problem), and the solver cannot tell. The same check is
+  :meth:`FiniteHorizonResult.check_trajectory` / :meth:`FiniteHorizonResult.check_closed_loop`;
+  :func:`adpkit.suggest_mesh` proposes a box from sampled trajectories.
 
 The stored weight history w(t) is the ODE solver's dense output re-expressed, step by step, as
 polynomials in a local time (:class:`PiecewisePolynomial`, exact to rounding), so the solution
@@ -60,6 +97,7 @@ holds only arrays and pickles, saves and loads.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -86,12 +124,14 @@ from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import (
     AdpkitError,
+    DivergenceError,
+    ExtrapolationWarning,
     InvalidParameterError,
     NotAvailableError,
     ShapeError,
 )
 from adpkit.hamiltonian import hamiltonian, optimal_hamiltonian, saddle_point_disturbance
-from adpkit.mesh import halton_points
+from adpkit.mesh import BoxExcursion, box_excursion, halton_points
 from adpkit.options import Options, option, resolve_options
 from adpkit.solution import Solution, Status, finish
 from adpkit.systems.base import ContinuousTimeSystem
@@ -139,6 +179,14 @@ class FiniteHorizonOptions(Options):
         A = [sigma(x_i)] (:func:`adpkit._linalg.full_rank_pinv`: singular values of the
         column-equilibrated A below rank_rtol x the largest count as zero); None: the module
         default max(p, L) eps
+    on_unrepresentable : also "inaccurate": status INACCURATE (after integrating)
+    hjb_residual_tol : relative HJB residual above which the status is INACCURATE (default 1:
+        the residual as large as the state cost Q; see the module docstring); inf disables
+    negative_value_tol : INACCURATE when min V < -negative_value_tol x max |V| on the mesh at
+        the stored times while V >= 0 must hold (default 1e-3); inf disables
+    outside_fraction_tol : with ``x0`` given, ExtrapolationWarning when a closed-loop
+        trajectory spends more than this fraction of [t0, tf] outside the mesh box (default
+        0: any excursion)
     """
 
     rhs: RhsKind = "auto"
@@ -148,10 +196,13 @@ class FiniteHorizonOptions(Options):
     n_samples: int = option(201, ge=2)
     escape_bound: float = option(1e6, gt=0)
     projection_tol: float = option(1e-6, ge=0)
-    on_unrepresentable: Literal["warn", "raise"] = "warn"
+    on_unrepresentable: Literal["warn", "raise", "inaccurate"] = "warn"
     n_validation: int = option(200, ge=0)
     n_validation_times: int = option(11, ge=1)
     rank_rtol: float | None = option(1e-10, gt=0, lt=1)
+    hjb_residual_tol: float = option(1.0, gt=0, allow_inf=True)
+    negative_value_tol: float = option(1e-3, ge=0, allow_inf=True)
+    outside_fraction_tol: float = option(0.0, ge=0, lt=1)
 
 
 # ----------------------------------------------------------------------------- weight history
@@ -449,7 +500,12 @@ class FiniteHorizonResult(Solution):
         not evaluated), ``hjb_residual_relative`` (rms / rms of Q(x) on the held-out states),
         ``mesh_condition`` (of the column-equilibrated A), ``interpolation_error`` (of the
         piecewise polynomials against the dense output), ``escape_time`` (NaN unless
-        ESCAPED), ``n_rhs_evaluations``, ``setup_seconds``, ``solve_seconds``.
+        ESCAPED), ``n_rhs_evaluations``, ``setup_seconds``, ``solve_seconds``, ``value_min``,
+        ``value_max`` (of V_L on the mesh at the stored times), ``sign_check`` ("passed",
+        "failed", "skipped: ..." or "not run"), ``closed_loop_outside_fraction`` and
+        ``closed_loop_max_excess`` (with ``x0`` given: the largest fraction of [t0, tf] a
+        trajectory spends outside the mesh box, and the largest distance beyond it; NaN
+        otherwise).
     """
 
     t: FloatArray
@@ -557,6 +613,42 @@ class FiniteHorizonResult(Solution):
         phi = _terminal_values(self.terminal_cost, xf.reshape(-1, xf.shape[-1]))
         return traj.accumulated_cost + phi.reshape(xf.shape[:-1]), traj
 
+    @property
+    def box(self) -> tuple[FloatArray, FloatArray]:
+        """(low, high), the bounding box of the mesh: the region the weights were fitted on."""
+        return self.mesh.min(axis=0), self.mesh.max(axis=0)
+
+    def check_trajectory(self, trajectory: Any, *, warn: bool = True) -> BoxExcursion:
+        """How long and how far a trajectory leaves the mesh box (:attr:`box`).
+
+        ``trajectory`` is a :class:`~adpkit.simulate.Trajectory` or a states array (T, n) or
+        (T, B, n) (equally spaced samples). Returns the :class:`~adpkit.mesh.BoxExcursion`;
+        with ``warn`` it also warns :class:`~adpkit.errors.ExtrapolationWarning` when a state
+        leaves the box (there V is an extrapolation).
+        """
+        low, high = self.box
+        if hasattr(trajectory, "states") and hasattr(trajectory, "t"):
+            report = box_excursion(trajectory.states, low, high, trajectory.t)
+        else:
+            report = box_excursion(trajectory, low, high)
+        if warn and not report.inside:
+            warnings.warn(_extrapolation_message(report), ExtrapolationWarning, stacklevel=2)
+        return report
+
+    def check_closed_loop(
+        self, x0: ArrayLike, *, n_samples: int = 201, warn: bool = True
+    ) -> BoxExcursion:
+        """Simulate the NN feedback from x0 (n,) or (B, n) over [t0, tf] (no disturbance) and
+        :meth:`check_trajectory` it. A simulation that diverges raises DivergenceError."""
+        from adpkit.simulate import simulate_ct
+
+        traj = simulate_ct(self.system, self.fast_feedback, x0, self.t_final, t0=self.t0,
+                           n_samples=n_samples)
+        report = self.check_trajectory(traj, warn=False)
+        if warn and not report.inside:
+            warnings.warn(_extrapolation_message(report), ExtrapolationWarning, stacklevel=2)
+        return report
+
     def hjb_residual(self, x: ArrayLike, t: float) -> FloatArray:
         """e_L(x, t) = wdot^T sigma + H(x, dV/dx, u*, d*) at states x (...), time t."""
         x = np.asarray(x, dtype=float)
@@ -625,6 +717,7 @@ def solve_finite_horizon(
     gamma: float | None = None,
     t0: float = 0.0,
     validation_states: ArrayLike | None = None,
+    x0: ArrayLike | None = None,
     options: FiniteHorizonOptions | None = None,
     throw: bool = True,
     **kwargs: Any,
@@ -647,10 +740,13 @@ def solve_finite_horizon(
     t0 : initial time
     validation_states : (v, n) held-out states for the HJB residual; default Halton points in
         the bounding box of the mesh
+    x0 : (B, n) or (n,) initial states to check the closed loop from: the NN feedback is
+        simulated from them over [t0, tf] and ExtrapolationWarning is issued when a trajectory
+        leaves the mesh box (see the module docstring); None: no closed-loop check
     options : :class:`FiniteHorizonOptions`; or its fields as keywords
-    throw : raise on failure (BackwardEscapeError for ESCAPED, DivergenceError for DIVERGED);
-        False returns the solution with its status (ESCAPED: the partial weights on
-        [t_escape, tf])
+    throw : raise on failure (BackwardEscapeError for ESCAPED, DivergenceError for DIVERGED,
+        InaccurateSolutionError for INACCURATE); False returns the solution with its status
+        (ESCAPED: the partial weights on [t_escape, tf])
 
     Returns
     -------
@@ -663,6 +759,10 @@ def solve_finite_horizon(
         (``throw=True``).
     DivergenceError
         when the right-hand side is not finite at w(tf) or the weights are not (``throw=True``).
+    InaccurateSolutionError
+        when the value is negative on the mesh, the relative HJB residual exceeds
+        ``hjb_residual_tol``, or (``on_unrepresentable="inaccurate"``) the terminal cost is not
+        representable (``throw=True``).
     InsufficientExcitationError
         when the mesh does not determine the weights (rank-deficient A), whatever ``throw``.
     """
@@ -682,6 +782,13 @@ def solve_finite_horizon(
     if validation_states is not None:
         V_given = as_float_array("validation_states", validation_states, ndim=2)
         check_last_axis("validation_states", V_given, system.n_states)
+    X0 = None
+    if x0 is not None:
+        X0 = np.atleast_2d(as_float_array("x0", x0))
+        check_last_axis("x0", X0, system.n_states)
+        if X0.ndim != 2:
+            raise ShapeError(f"x0 must have shape (B, {system.n_states}) or "
+                             f"({system.n_states},), got {X0.shape}")
 
     t_setup = time.perf_counter()
     _terminal_values(terminal_cost, X[:1])  # validate phi once, before the set-up
@@ -703,7 +810,8 @@ def solve_finite_horizon(
         )
         if opts.on_unrepresentable == "raise":
             raise InvalidParameterError(msg)
-        warnings.warn(msg, TerminalProjectionWarning, stacklevel=2)
+        if opts.on_unrepresentable == "warn":
+            warnings.warn(msg, TerminalProjectionWarning, stacklevel=2)
     setup_s = time.perf_counter() - t_setup
 
     tf, t0f = float(t_final), float(t0)
@@ -766,6 +874,11 @@ def solve_finite_horizon(
         "hjb_residual_max": math.nan,
         "hjb_residual_rms": math.nan,
         "hjb_residual_relative": math.nan,
+        "value_min": math.nan,
+        "value_max": math.nan,
+        "sign_check": "not run",
+        "closed_loop_outside_fraction": math.nan,
+        "closed_loop_max_excess": math.nan,
         "mesh_condition": float(prob.condition),
         "interpolation_error": float(interp_err),
         "escape_time": float(t_escape),
@@ -781,22 +894,111 @@ def solve_finite_horizon(
     )
     result.__dict__["problem"] = prob  # the set-up already built: cache it
     if status is Status.SUCCESS:
-        _validate(result, V_given, opts, stats)
+        held_out = _validate(result, V_given, opts, stats)
+        failures = _check_answer(result, held_out, proj_res, opts, stats)
+        if failures:
+            result = dataclasses.replace(
+                result, status=Status.INACCURATE,
+                message=f"{message}; but the answer failed its checks: " + "; ".join(failures),
+            )
+            result.__dict__["problem"] = prob
+        if X0 is not None:
+            _check_closed_loop_from(result, X0, opts, stats)
     return finish(result, throw)
+
+
+def _terminal_nonnegative(phi: TerminalCost, states: FloatArray) -> bool:
+    """Whether phi >= 0 is known: phi = 0, a PSD matrix S, or a callable >= 0 at ``states``."""
+    if phi is None:
+        return True
+    if callable(phi):
+        return bool(np.all(_terminal_values(phi, states) >= 0))
+    S = as_symmetric("terminal_cost", phi, states.shape[-1])
+    ev = np.linalg.eigvalsh(S)
+    return bool(ev.min() >= -1e-12 * max(float(np.abs(ev).max()), 1.0))
+
+
+def _check_answer(
+    result: FiniteHorizonResult, held_out: FloatArray | None, proj_res: float,
+    opts: FiniteHorizonOptions, stats: dict[str, Any],
+) -> list[str]:
+    """The sign, HJB-residual and projection checks of the module docstring: failure texts."""
+    failures = []
+    Vm = result.basis(result.mesh) @ result.weights.T  # (p, T): the mesh at the stored times
+    vmin, scale = float(np.min(Vm)), float(np.max(np.abs(Vm)))
+    stats["value_min"], stats["value_max"] = vmin, float(np.max(Vm))
+    probe = result.mesh if held_out is None else np.vstack([result.mesh, held_out])
+    if not _terminal_nonnegative(result.terminal_cost, probe):
+        stats["sign_check"] = "skipped: the terminal cost is not >= 0"
+    elif vmin < -opts.negative_value_tol * scale:
+        stats["sign_check"] = "failed"
+        i, k = np.unravel_index(int(np.argmin(Vm)), Vm.shape)
+        failures.append(
+            f"the value is negative on the mesh, V(x, t) = {vmin:.6g} at x = "
+            f"{np.array2string(result.mesh[i], precision=4)}, t = {result.t[k]:.4g} (below "
+            f"-negative_value_tol x max |V| = {-opts.negative_value_tol * scale:.3g}), although "
+            "Q >= 0, W >= 0 and phi >= 0 make V >= 0: the basis or the mesh box does not fit "
+            "this value function (shrink the box to where the trajectories go, see "
+            "adpkit.suggest_mesh, or change the basis)"
+        )
+    else:
+        stats["sign_check"] = "passed"
+    rel = float(stats["hjb_residual_relative"])
+    if rel > opts.hjb_residual_tol:  # NaN (not evaluated) compares False
+        failures.append(
+            f"the relative HJB residual on held-out states is {rel:.3g} > hjb_residual_tol "
+            f"{opts.hjb_residual_tol:g} (1 means the residual is as large as the state cost): "
+            "V_L does not solve the HJB on the mesh box"
+        )
+    if opts.on_unrepresentable == "inaccurate" and proj_res > opts.projection_tol:
+        failures.append(
+            f"the terminal cost is not representable in the basis: relative projection "
+            f"residual {proj_res:.3g} > projection_tol {opts.projection_tol:g}"
+        )
+    return failures
+
+
+def _check_closed_loop_from(
+    result: FiniteHorizonResult, X0: FloatArray, opts: FiniteHorizonOptions,
+    stats: dict[str, Any],
+) -> None:
+    """Simulate the NN feedback from X0 and record (and warn about) box excursions."""
+    try:
+        report = result.check_closed_loop(X0, warn=False)
+    except DivergenceError as exc:
+        stats["closed_loop_outside_fraction"] = 1.0
+        stats["closed_loop_max_excess"] = math.inf
+        warnings.warn(f"the closed loop from x0 diverges, far outside the mesh box: {exc}",
+                      ExtrapolationWarning, stacklevel=3)
+        return
+    stats["closed_loop_outside_fraction"] = float(np.max(report.fraction_outside))
+    stats["closed_loop_max_excess"] = float(np.max(report.max_excess))
+    if np.max(report.fraction_outside) > opts.outside_fraction_tol or (
+            opts.outside_fraction_tol == 0 and not report.inside):
+        warnings.warn(_extrapolation_message(report), ExtrapolationWarning, stacklevel=3)
+
+
+def _extrapolation_message(report: BoxExcursion) -> str:
+    return (
+        f"the closed loop leaves the mesh box the weights were fitted on: {report.describe()}; "
+        "there V(x, t) is an extrapolation. Enlarge or move the mesh (adpkit.suggest_mesh "
+        "proposes a box from sampled trajectories)"
+    )
 
 
 def _validate(
     result: FiniteHorizonResult, V_given: FloatArray | None,
     opts: FiniteHorizonOptions, stats: dict[str, Any],
-) -> None:
-    """HJB residual on held-out states (Halton points in the mesh box unless given)."""
+) -> FloatArray | None:
+    """HJB residual on held-out states (Halton points in the mesh box unless given); returns
+    the held-out states (None when not evaluated)."""
     X = result.mesh
     if V_given is not None:
         V = V_given
     elif opts.n_validation > 0:
         V = halton_points(X.min(axis=0), X.max(axis=0), opts.n_validation)
     else:
-        return
+        return None
     ts = np.linspace(result.t0, result.t_final, max(int(opts.n_validation_times), 1))
     E = np.stack([result.hjb_residual(V, float(t)) for t in ts])
     qrms = float(np.sqrt(np.mean(np.asarray(result.cost.state_cost(V)) ** 2)))
@@ -804,6 +1006,7 @@ def _validate(
     stats["hjb_residual_max"] = float(np.max(np.abs(E)))
     stats["hjb_residual_rms"] = rms
     stats["hjb_residual_relative"] = rms / qrms if qrms > 0 else rms
+    return V
 
 
 # ----------------------------------------------------------------------------- fast feedback

@@ -163,8 +163,12 @@ def test_constrained_controls_never_exceed_bounds(rng):
     cost = TanhSaturatedCost(np.eye(3), np.eye(2), bounds)
     basis = QuadraticBasis(3, "squares_first")
     res = solve_finite_horizon(ContinuousLinearSystem(A, B), cost, basis,
-                               grid_mesh(-0.5, 0.5, 5, 3), 30.0)
+                               grid_mesh(-0.5, 0.5, 5, 3), 30.0, throw=False)
     assert res.rhs == "points"
+    # saturation is active over most of [-0.5, 0.5]^3, where a quadratic V cannot fit the
+    # saturated value (the cheng2007_constrained_linear3 reproduction measured NLP gaps of 8 %
+    # median, 21 % max there): the residual check reports it, the bounds still hold
+    assert res.status is Status.INACCURATE and res.stats["hjb_residual_relative"] > 1
     x = rng.uniform(-50, 50, size=(500, 3))
     for t in (0.0, 15.0, 29.9):
         u = res.policy(x, t)
@@ -215,8 +219,11 @@ def test_terminal_cost_not_representable():
         return x[:, 0] ** 4
 
     with pytest.warns(TerminalProjectionWarning, match="projection residual"):
-        res = solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, terminal_cost=phi)
+        res = solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, terminal_cost=phi,
+                                   throw=False)
     assert res.stats["projection_residual"] > 0.05
+    # and the quadratic V_L of this quartic phi goes negative on the mesh: the sign check says so
+    assert res.status is Status.INACCURATE and res.stats["sign_check"] == "failed"
     with pytest.raises(InvalidParameterError, match="not representable"):
         solve_finite_horizon(system, cost, QuadraticBasis(2), mesh, 1.0, terminal_cost=phi,
                              options=FiniteHorizonOptions(on_unrepresentable="raise"))
@@ -298,7 +305,9 @@ def test_fast_feedback_generic_basis_and_closed_loop(rng):
     cost = QuadraticCost(np.eye(2), np.eye(2))
     basis = GaussianRBFBasis.grid([-1, -1], [1, 1], 4)
     res = solve_finite_horizon(system, cost, basis, grid_mesh(-1, 1, 9, 2), 0.5,
-                               options=FiniteHorizonOptions(n_validation=0))
+                               options=FiniteHorizonOptions(n_validation=0), throw=False)
+    # 16 Gaussians (no V(0) = 0 structure) fit this V badly: negative values on the mesh
+    assert res.status is Status.INACCURATE and res.stats["sign_check"] == "failed"
     ff = res.fast_feedback
     assert not ff.polynomial
     X = rng.uniform(-1, 1, size=(20, 2))
