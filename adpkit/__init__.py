@@ -25,6 +25,7 @@ from adpkit.learners.ct_single_approximator import CTSingleApproximator
 from adpkit.learners.identifier import NNIdentifier
 from adpkit.learners.online_regulator import OnlineRegulator
 from adpkit.learners.online_tracker import OnlineTracker
+from adpkit.mesh import suggest_mesh
 from adpkit.options import Options
 from adpkit.simulate import Trajectory, linear_policy, simulate, simulate_ct
 from adpkit.solution import STATUS_ERRORS, Solution, Status, load
@@ -85,5 +86,6 @@ __all__ = [
     "simulate",
     "simulate_ct",
     "solve_finite_horizon",
+    "suggest_mesh",
     "value_iteration",
 ]
