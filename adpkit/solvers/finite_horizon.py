@@ -171,7 +171,8 @@ class FiniteHorizonOptions(Options):
     escape_bound : max |w_l| beyond which the ODE is declared escaped (status ESCAPED)
     projection_tol : relative residual ||A w(tf) - phi|| / ||phi|| above which the terminal
         cost counts as not representable
-    on_unrepresentable : "warn" (TerminalProjectionWarning) or "raise" (InvalidParameterError)
+    on_unrepresentable : "warn" (TerminalProjectionWarning), "raise" (InvalidParameterError,
+        before integrating) or "inaccurate" (status INACCURATE after integrating)
     n_validation : number of held-out states (Halton points in the mesh bounding box) for the
         HJB residual; 0 to skip
     n_validation_times : number of times in [t0, tf] at which the residual is evaluated
@@ -179,7 +180,6 @@ class FiniteHorizonOptions(Options):
         A = [sigma(x_i)] (:func:`adpkit._linalg.full_rank_pinv`: singular values of the
         column-equilibrated A below rank_rtol x the largest count as zero); None: the module
         default max(p, L) eps
-    on_unrepresentable : also "inaccurate": status INACCURATE (after integrating)
     hjb_residual_tol : relative HJB residual above which the status is INACCURATE (default 1:
         the residual as large as the state cost Q; see the module docstring); inf disables
     negative_value_tol : INACCURATE when min V < -negative_value_tol x max |V| on the mesh at
@@ -973,8 +973,8 @@ def _check_closed_loop_from(
         return
     stats["closed_loop_outside_fraction"] = float(np.max(report.fraction_outside))
     stats["closed_loop_max_excess"] = float(np.max(report.max_excess))
-    if np.max(report.fraction_outside) > opts.outside_fraction_tol or (
-            opts.outside_fraction_tol == 0 and not report.inside):
+    tol = opts.outside_fraction_tol
+    if not report.inside and (tol == 0 or np.max(report.fraction_outside) > tol):
         warnings.warn(_extrapolation_message(report), ExtrapolationWarning, stacklevel=3)
 
 

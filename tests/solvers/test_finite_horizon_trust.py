@@ -282,9 +282,49 @@ def test_suggest_mesh_degenerate_axis_and_bad_input():
         suggest_mesh(system, cost, 0.0, [[1.0, 0.0]])
     with pytest.raises(InvalidParameterError, match="ContinuousTimeSystem"):
         suggest_mesh(object(), cost, 1.0, [[1.0, 0.0]])
+    with pytest.raises(InvalidParameterError, match="cost"):
+        suggest_mesh(system, "x'Qx", 1.0, [[1.0, 0.0]])
+    with pytest.raises(ShapeError, match="terminal_cost"):  # a matrix S, not a callable
+        suggest_mesh(system, cost, 1.0, [[1.0, 0.0]], terminal_cost=_zero_input)
+    # a PSD terminal weight enters the Riccati DE of the default feedback: a tighter box
+    heavy = suggest_mesh(system, cost, 1.0, [[1.0, 0.0]], terminal_cost=100 * np.eye(2))
+    assert heavy.extent_low[0] < box.extent_low[0]  # x1 is driven nearer to 0
 
 
 def test_suggest_mesh_nlp_without_casadi_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "casadi", None)  # import casadi -> ImportError
     with pytest.raises(MissingDependencyError, match="bench"):
         suggest_mesh(VanDerPol(1.0), BOUNDED, 5.0, X0_INSIDE, method="nlp")
+
+
+@dataclass(frozen=True)
+class _Blowup(ContinuousTimeSystem):
+    """xdot = x^2 + u: with |u| <= 1, from x0 = 3 the state escapes in finite time."""
+
+    n_states: int = 1
+    n_inputs: int = 1
+
+    def f(self, x):
+        return as_state(x) ** 2
+
+    def g(self, x):
+        return 1.0 + 0.0 * as_state(x)[..., None]
+
+
+def test_closed_loop_divergence_and_outside_fraction_tol():
+    cost = TanhSaturatedCost(np.eye(1), np.eye(1), [1.0])
+    mesh = grid_mesh(-0.5, 0.5, 9, 1)
+    basis = PolynomialBasis(1, (2, 3, 4))
+    with pytest.warns(ExtrapolationWarning, match="diverges"):
+        res = solve_finite_horizon(_Blowup(), cost, basis, mesh, 2.0, x0=[3.0])
+    assert res.stats["closed_loop_outside_fraction"] == 1.0
+    assert res.stats["closed_loop_max_excess"] == np.inf
+    # x0 = 0.6 starts 0.1 outside and is pulled in: a short excursion, tolerated by the option
+    with pytest.warns(ExtrapolationWarning):
+        short = solve_finite_horizon(_Blowup(), cost, basis, mesh, 2.0, x0=[0.6])
+    frac = short.stats["closed_loop_outside_fraction"]
+    assert 0 < frac < 0.5
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ExtrapolationWarning)
+        solve_finite_horizon(_Blowup(), cost, basis, mesh, 2.0, x0=[0.6],
+                             outside_fraction_tol=min(2 * frac, 0.99))
