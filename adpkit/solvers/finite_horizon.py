@@ -70,8 +70,8 @@ What the solver checks after integrating (issue 9: it reports what it can know).
 - HJB residual. INACCURATE when ``stats["hjb_residual_relative"]`` (the rms of e_L over
   held-out states and ``n_validation_times`` times, divided by the rms of Q(x) there) exceeds
   ``hjb_residual_tol`` (default 1: the residual is then as large as the state cost, the one
-  term of the equation fixed by the problem, so V_L does not solve the HJB even roughly; the
-  paper-scale problems here stay below 0.7). Not evaluated (no threshold) when
+  term of the equation fixed by the problem, so V_L does not solve the HJB even roughly; for
+  scale, the cheng2007 reproductions measure 0.02 to 0.63). Not evaluated (no threshold) when
   ``n_validation = 0``.
 - Terminal projection. ``projection_tol`` (default 1e-6, above rounding: phi is not in the span
   of sigma, so V_L(x, tf) = sigma^T w(tf) differs from phi) warns
