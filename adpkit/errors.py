@@ -91,6 +91,11 @@ class ModelScaleWarning(UserWarning):
     predictions much larger than the states), so results computed on it are unreliable or slow."""
 
 
+class ExtrapolationWarning(UserWarning):
+    """States (a closed loop, a query) left the region the approximation was fitted on: there the
+    answer is an extrapolation, with no residual check behind it."""
+
+
 def missing_dependency(package: str, extra: str) -> MissingDependencyError:
     """Build the error raised when optional ``package`` (pip extra ``extra``) is absent."""
     return MissingDependencyError(
