@@ -20,7 +20,7 @@ NAMES = [
     "policy_iteration", "value_iteration", "q_learning", "actor_critic", "hdp",
     "solve_finite_horizon", "hinf_policy_iteration", "NNIdentifier", "OnlineRegulator",
     "OnlineTracker", "CTSingleApproximator", "simulate", "simulate_ct", "linearize",
-    "discretize", "load",
+    "discretize", "suggest_mesh", "load",
 ]
 #: the learner protocol: init, a pure update, and run
 METHODS = [f"{cls}.{m}" for cls in ("NNIdentifier", "OnlineRegulator", "OnlineTracker",

@@ -264,9 +264,9 @@ class CTSingleApproximator:
         lyapunov_gradient: Callable[[FloatArray], FloatArray] | None = None,
         probing: Signal | None = None,
         options: CTSingleApproximatorOptions | None = None,
-        **kwargs: Any,
+        **option_keywords: Any,
     ) -> None:
-        self.options = resolve_options(CTSingleApproximatorOptions, options, kwargs)
+        self.options = resolve_options(CTSingleApproximatorOptions, options, option_keywords)
         if not isinstance(system, ContinuousTimeSystem):
             raise InvalidParameterError(
                 f"system must be a ContinuousTimeSystem, got {type(system).__name__}"

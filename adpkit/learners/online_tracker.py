@@ -268,9 +268,9 @@ class OnlineTracker:
         learn: bool = True,
         output: Callable[[FloatArray], FloatArray] | None = None,
         options: OnlineTrackerOptions | None = None,
-        **kwargs: Any,
+        **option_keywords: Any,
     ) -> None:
-        self.options = resolve_options(OnlineTrackerOptions, options, kwargs)
+        self.options = resolve_options(OnlineTrackerOptions, options, option_keywords)
         if not isinstance(system, DiscreteTimeSystem):
             raise InvalidParameterError(
                 f"system must be a DiscreteTimeSystem, got {type(system).__name__}")

@@ -720,7 +720,7 @@ def solve_finite_horizon(
     x0: ArrayLike | None = None,
     options: FiniteHorizonOptions | None = None,
     throw: bool = True,
-    **kwargs: Any,
+    **option_keywords: Any,
 ) -> FiniteHorizonResult:
     """Solve the fixed-final-time HJB (or HJI with ``gamma``) by the weight ODE (17).
 
@@ -766,7 +766,7 @@ def solve_finite_horizon(
     InsufficientExcitationError
         when the mesh does not determine the weights (rank-deficient A), whatever ``throw``.
     """
-    opts = resolve_options(FiniteHorizonOptions, options, kwargs)
+    opts = resolve_options(FiniteHorizonOptions, options, option_keywords)
     X, g_ = _check_problem(system, cost, basis, mesh, t_final, t0, gamma)
     saturated = not isinstance(cost, QuadraticCost)
     kind = opts.rhs

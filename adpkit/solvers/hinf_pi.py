@@ -331,7 +331,7 @@ def hinf_policy_iteration(
     rng: np.random.Generator | int | None = None,
     options: HinfPIOptions | None = None,
     throw: bool = True,
-    **kwargs: Any,
+    **option_keywords: Any,
 ) -> HinfPIResult:
     """H-infinity policy iteration (Algorithm 1 of Abu-Khalaf, Lewis & Huang 2006).
 
@@ -366,7 +366,7 @@ def hinf_policy_iteration(
         Bad input, whatever ``throw``: u0 violates the input bounds of a TanhSaturatedCost on
         the mesh, bad options, a missing rng.
     """
-    opt = resolve_options(HinfPIOptions, options, kwargs)
+    opt = resolve_options(HinfPIOptions, options, option_keywords)
     gen = as_generator(rng)
     gamma = float(gamma)
     n, m, q = _check_problem(system, cost, basis, gamma)
