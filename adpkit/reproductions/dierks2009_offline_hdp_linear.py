@@ -25,7 +25,7 @@ from adpkit.mesh import grid_mesh
 from adpkit.oracles.riccati import dare
 from adpkit.reproductions.base import Check, Experiment, Result, register
 from adpkit.simulate import linear_policy, simulate
-from adpkit.solvers.hdp import HDPOptions, hdp
+from adpkit.solvers.hdp import HDPOptions, HDPSolution, hdp
 from adpkit.systems.base import DiscreteTimeSystem
 from adpkit.systems.jagannathan import offline_example1
 
@@ -103,6 +103,34 @@ def identify(
     return ident, fit, X, U, Xn
 
 
+@dataclass(frozen=True, eq=False)
+class BothModels:
+    """HDP on the identified model and on the known dynamics, on the same mesh (S0-05a/b)."""
+
+    mesh: np.ndarray
+    fit: IdentifierFit
+    n_samples: int
+    g_hat: np.ndarray
+    identified: HDPSolution
+    known: HDPSolution
+    cost_states: np.ndarray
+
+
+def hdp_on_both_models(
+    system: DiscreteTimeSystem, cost: QuadraticCost, c: Config, rng: np.random.Generator
+) -> BothModels:
+    """Identify ``system`` from exploration data, run HDP (15-term even critic, 12-term odd
+    actor) on the identified and on the true model, and draw the cost-evaluation states."""
+    critic, actor = PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5)
+    Xm = mesh(c.region_half_width, c.mesh_per_axis)
+    ident, fit, X, _, _ = identify(system, c, rng)
+    g_hat = ident.g_hat(fit.state, Xm, np.zeros((len(Xm), 1)))
+    res_id = hdp(fit.model(), cost, critic, actor, Xm, options=c.hdp)
+    res_kn = hdp(system, cost, critic, actor, Xm, options=c.hdp)
+    x0s = rng.uniform(-c.region_half_width, c.region_half_width, (c.n_cost_states, 2))
+    return BothModels(Xm, fit, len(X), g_hat, res_id, res_kn, x0s)
+
+
 def run(config: Config, rng: np.random.Generator) -> Result:
     c = config
     system = offline_example1()
@@ -110,16 +138,9 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     sol = dare(system.A, system.B, cost.Q, cost.R)
     p_dare = QuadraticBasis(2).weights_from_P(sol.P)
     K_dare = -sol.K[0]  # u = K_dare x (magnitudes of S0-05a)
-    critic, actor = PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5)
-    Xm = mesh(c.region_half_width, c.mesh_per_axis)
-
-    ident, fit, X, U, Xn = identify(system, c, rng)
-    T = len(X)
-    g_hat = ident.g_hat(fit.state, Xm, np.zeros((len(Xm), 1)))
-    res_id = hdp(fit.model(), cost, critic, actor, Xm, options=c.hdp)
-    res_true = hdp(system, cost, critic, actor, Xm, options=c.hdp)
-
-    x0s = rng.uniform(-c.region_half_width, c.region_half_width, (c.n_cost_states, 2))
+    b = hdp_on_both_models(system, cost, c, rng)
+    fit, T, g_hat, res_id, res_true, x0s = (b.fit, b.n_samples, b.g_hat, b.identified,
+                                            b.known, b.cost_states)
     J_nn = simulate(system, res_id.policy, x0s, c.cost_horizon, cost)
     J_dare = simulate(system, linear_policy(sol.K), x0s, c.cost_horizon, cost)
     x0 = np.asarray(c.x0, float)

@@ -17,14 +17,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adpkit.bases import PolynomialBasis, QuadraticBasis
+from adpkit.bases import QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.oracles.riccati import dare
 from adpkit.reproductions.base import Check, Experiment, Result, register
 from adpkit.reproductions.dierks2009_offline_hdp_linear import Config as LinearConfig
-from adpkit.reproductions.dierks2009_offline_hdp_linear import identify, mesh
+from adpkit.reproductions.dierks2009_offline_hdp_linear import hdp_on_both_models
 from adpkit.simulate import simulate
-from adpkit.solvers.hdp import hdp
 from adpkit.systems.jagannathan import DierksOfflineNonlinear
 
 A_LIN = np.array([[0.0, -0.5], [-0.9, 0.0]])
@@ -51,16 +50,9 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     cost = QuadraticCost(np.eye(2), 1.0)
     lin = dare(A_LIN, [[0.0], [1.0]], cost.Q, cost.R)
     p_lin, K_lin = QuadraticBasis(2).weights_from_P(lin.P), -lin.K[0]
-    critic, actor = PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5)
-    Xm = mesh(c.region_half_width, c.mesh_per_axis)
-
-    ident, fit, X, U, Xn = identify(system, c, rng)
-    T = len(X)
-    g_hat = ident.g_hat(fit.state, Xm, np.zeros((len(Xm), 1)))
-    res_id = hdp(fit.model(), cost, critic, actor, Xm, options=c.hdp)
-    res_kn = hdp(system, cost, critic, actor, Xm, options=c.hdp)
-
-    x0s = rng.uniform(-c.region_half_width, c.region_half_width, (c.n_cost_states, 2))
+    b = hdp_on_both_models(system, cost, c, rng)
+    Xm, fit, T, g_hat, res_id, res_kn, x0s = (b.mesh, b.fit, b.n_samples, b.g_hat,
+                                              b.identified, b.known, b.cost_states)
     J_id = simulate(system, res_id.policy, x0s, c.cost_horizon, cost)
     J_kn = simulate(system, res_kn.policy, x0s, c.cost_horizon, cost)
     x0 = np.asarray(c.x0, float)
