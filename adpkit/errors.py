@@ -86,6 +86,11 @@ class DetectabilityWarning(UserWarning):
     stabilizing feedbacks only."""
 
 
+class IllConditionedWarning(UserWarning):
+    """A linear solve was made from an ill-conditioned matrix (condition number above a stated
+    bound): its answer may carry large rounding or truncation errors."""
+
+
 def missing_dependency(package: str, extra: str) -> MissingDependencyError:
     """Build the error raised when optional ``package`` (pip extra ``extra``) is absent."""
     return MissingDependencyError(

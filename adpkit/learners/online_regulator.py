@@ -27,11 +27,16 @@ Implementation choices (seed-spec III):
 
 * j >= L is required (note 1). With j < L, X_k cannot span R^L and (26) discards every weight
   component outside span(X_k); the coupled critic-actor diverged in trials, so j < L is refused
-  with :class:`InvalidParameterError`. With j = L (the default) X_k is square and (26) is
-  ``X_k^{-T}(alpha_c E - Y)``; it is solved by a pseudo-inverse (``solver="lstsq"``, SVD with a
-  relative cutoff ``rcond``) because X_k^T X_k is badly conditioned when the high-order terms of
-  phi are tiny, or by a plain LU solve (``solver="solve"``). With j > L, (26) is read as the
-  least-squares solution of X_k^T W = alpha_c E^T - Y^T and (27) holds only in that sense.
+  with :class:`InvalidParameterError`. The default window is max(L, reset_every + 1) with
+  state resets (:func:`default_window`: a window inside one reset segment holds a single
+  trajectory and X_k can be nearly singular, cond(X_k) ~ 1e12 on a 3-state plant with
+  j = L = 6; issue 9), L otherwise. The conditioning of (26) is monitored (option
+  ``cond_warn``, :class:`~adpkit.errors.IllConditionedWarning`). With j = L X_k is square and
+  (26) is ``X_k^{-T}(alpha_c E - Y)``; it is solved by a pseudo-inverse (``solver="lstsq"``,
+  SVD with a relative cutoff ``rcond``) because X_k^T X_k is badly conditioned when the
+  high-order terms of phi are tiny, or by a plain LU solve (``solver="solve"``). With j > L,
+  (26) is read as the least-squares solution of X_k^T W = alpha_c E^T - Y^T and (27) holds
+  only in that sense.
 * Why (26) does not use :func:`adpkit._linalg.full_rank_lstsq`: that rule fits a weight vector
   that the data must determine, and refuses a rank-deficient regressor. Here X_k has condition
   numbers up to ~1e15 on example 1 at every step (the high-order differences of phi are tiny)
@@ -77,6 +82,7 @@ from __future__ import annotations
 
 import time
 import typing
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, NamedTuple
@@ -93,6 +99,7 @@ from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import (
     DivergenceError,
+    IllConditionedWarning,
     InvalidParameterError,
     NotAvailableError,
     ShapeError,
@@ -119,8 +126,11 @@ class OnlineRegulatorOptions(Options):
     ----------
     alpha_c : critic rate of (26)-(27), 0 <= alpha_c < 1 (slide: 1e-6)
     alpha_a : actor rate of (31), > 0 (slide: 0.1)
-    j : number of past transitions in (24), >= 1; None means j = L (III note 1; UNKNOWN in the
-        source). j < L is refused by :class:`OnlineRegulator` (it depends on the basis).
+    j : number of past transitions in (24), >= 1 (UNKNOWN in the source). None (default) means
+        the window of :func:`default_window`: j = max(L, reset_every + 1) with state resets,
+        j = L otherwise and for solver "solve" (III note 1 asks j >= L). j < L is refused by
+        :class:`OnlineRegulator` (it depends on the basis). The paper's reading j = L is kept
+        explicitly by the reproductions (``j=15``).
     solver : "lstsq" (truncated SVD pseudo-inverse, recommended), "solve" (LU; only for j = L)
         or "ridge" (optional, cheaper: Tikhonov-regularized normal equations of (26), see the
         module docstring; not the source's update, its accuracy cost is benchmarked)
@@ -139,12 +149,25 @@ class OnlineRegulatorOptions(Options):
     noise_std : standard deviation of the probing noise added to u, >= 0
     state_bound : a learner diverges when max |x| exceeds it (> 0)
     weight_bound : ... or when max |W_c|, |W_A| exceeds it (> 0)
-    on_divergence : what a learner that crosses a bound, goes non-finite or meets a singular
-        X_k^T (solver "solve") does: "raise" (default) stops the whole run (status DIVERGED:
-        :class:`DivergenceError` with ``throw=True``); "freeze" stops updating that learner
-        only (its state stays at the last good step), records the step and the diagnostic in
-        the state and result, and lets the other learners of the batch go on (the run is
-        DIVERGED only when every learner diverged)
+    cond_warn : bound on the condition number of X_k^T in (26), > 0 (inf: never warn). A run
+        in which some learner solved (26) with cond(X_k^T) above it warns
+        :class:`~adpkit.errors.IllConditionedWarning` (with ``throw=True``) and marks the
+        learner in ``stats["ill_conditioned"]``; the numbers are not changed. Default 1e10:
+        the forward error of the solve is up to cond * eps, 2e-6 relative at 1e10 at every
+        step, and on the 3-state plant of ``tests/learners/test_online_regulator_trust.py``
+        every learner with the default window stayed below 4e7 while the window j = L, whose
+        learners diverged or stalled, reached 1e11 to 1e18. Monitored for solvers "lstsq" and
+        "solve" (one SVD of X_k^T per step); "ridge" bounds its own conditioning by
+        (1 + ridge) / ridge and is not monitored. Example 1 (S0-06) has cond up to 1e15 by
+        design (the truncation ``rcond`` handles it), so its reproductions set inf.
+    on_divergence : what a learner that crosses a bound, goes non-finite, meets a singular
+        X_k^T (solver "solve") or a failed SVD, or whose g(x_k) is not finite does: "raise"
+        (default) stops the whole run (status DIVERGED: :class:`DivergenceError` with
+        ``throw=True``); "freeze" stops updating that learner only (its state stays at the
+        last good step), records the step and the diagnostic in the state and result, and lets
+        the other learners of the batch go on (the run is DIVERGED only when every learner
+        diverged). Each of these failures is detected per learner, so "freeze" covers all of
+        them.
     backend : "numpy" (default; batched numpy, one vectorized update per step) or "numba"
         (:meth:`OnlineRegulator.run` only, for a :class:`~adpkit.DiscreteLinearSystem` with the
         default g, polynomial bases, a :class:`~adpkit.QuadraticCost` and solver "lstsq" or
@@ -166,6 +189,7 @@ class OnlineRegulatorOptions(Options):
     noise_std: float = option(0.1, ge=0.0)
     state_bound: float = option(1e6, gt=0.0)
     weight_bound: float = option(1e8, gt=0.0)
+    cond_warn: float = option(1e10, gt=0.0, allow_inf=True)
     on_divergence: Literal["raise", "freeze"] = "raise"
     backend: Literal["numpy", "numba"] = "numpy"
 
@@ -417,6 +441,7 @@ class _Step(NamedTuple):
     info: StepInfo
     updated: bool
     failed: np.ndarray  # critic solve failed (singular or non-finite X_k^T), per learner
+    bad_g: np.ndarray  # g(x_k) of the actor update (30) not finite, per learner
 
 
 class _LearnerDivergence(DivergenceError):
@@ -496,13 +521,13 @@ class OnlineRegulator:
         self._default_g = g is None
         self.options = resolve_options(OnlineRegulatorOptions, options, option_keywords)
         L = critic_basis.n_features
-        j = L if self.options.j is None else int(self.options.j)
+        j = default_window(L, self.options) if self.options.j is None else int(self.options.j)
         if j < L:
             raise InvalidParameterError(
                 f"options.j = {j} past values < L = {L} critic features: X_k (L x j) cannot "
                 "span R^L, so update (26) discards the weight components outside span(X_k) and "
-                "the critic-actor pair diverges (seed-spec III note 1); use j >= L (j = L "
-                "recommended)"
+                "the critic-actor pair diverges (seed-spec III note 1); use j >= L (or j = None, "
+                "the default window)"
             )
         if j > L and self.options.solver == "solve":
             raise InvalidParameterError(
@@ -622,6 +647,7 @@ class OnlineRegulator:
         Y = np.concatenate([r[..., None], Yb[..., :-1]], axis=-1)
         e_a = cond = None
         failed = np.zeros(x.shape[:-1], dtype=bool)
+        bad_g = np.zeros(x.shape[:-1], dtype=bool)
         updated = min(n_filled + 1, self.j) == self.j
         if updated:
             W_c, failed, cond = _critic_solve(X, Y, E_c, opt.alpha_c, opt.solver, opt.rcond,
@@ -630,8 +656,8 @@ class OnlineRegulator:
                 raise _LearnerDivergence(
                     f"online regulator diverged at step {k + 1}: X_k^T is singular or not "
                     f"finite in update (26) for learner(s) {_indices(failed)} (solver="
-                    f"{opt.solver!r}); use solver='lstsq', more excitation or "
-                    "on_divergence='freeze'", failed)
+                    f"{opt.solver!r}; or its SVD failed); use solver='lstsq', a longer window "
+                    "j, more excitation or on_divergence='freeze'", failed)
             W_c_actor = W_c
             if check:  # before the actor: the cost's Cholesky solve refuses NaN
                 self._check(k + 1, W_c, nb, "critic weights", opt.weight_bound)
@@ -640,14 +666,23 @@ class OnlineRegulator:
                 bad_c = ~np.all(np.isfinite(W_c), axis=-1)
                 if bad_c.any():
                     W_c_actor = np.where(bad_c[..., None], 0.0, W_c)
-            W_A, e_a = self.actor_update(W_A, x, x_actor, W_c_actor, sig=sig)
+            gx = np.asarray(self.g(x), dtype=float)  # g(x_k) of (30)
+            bad_g = ~np.all(np.isfinite(gx), axis=(-2, -1))
+            if bad_g.any():
+                if check:
+                    raise _LearnerDivergence(
+                        f"online regulator diverged at step {k + 1}: {_G_REASON} for "
+                        f"learner(s) {_indices(bad_g)}; the learner's g must be finite on the "
+                        "states visited (an identifier's g_hat may not be)", bad_g)
+                gx = np.where(bad_g[..., None, None], 0.0, gx)  # frozen by the caller
+            W_A, e_a = self._actor_update(W_A, sig, gx, x_actor, W_c_actor)
             if check:
                 self._check(k + 1, W_A, nb, "actor weights", opt.weight_bound)
         E_c = Y + np.einsum("...l,...lj->...j", W_c, X)  # E_{c,k+1} (25)
         x_new = x_next if reset is None else np.broadcast_to(
             np.asarray(reset, dtype=float), x_next.shape).copy()
         return _Step(x_new, W_c, W_A, X, Y, E_c, StepInfo(u, r, x_next, e_a, cond), updated,
-                     failed)
+                     failed, bad_g)
 
     def _update_freeze(
         self, state: OnlineRegulatorState, noise: ArrayLike | None, reset: ArrayLike | None,
@@ -684,7 +719,7 @@ class OnlineRegulator:
             bad_x = _bad_rows(s.info.x_next, 1, opt.state_bound)
             bad_c = _bad_rows(s.W_c, 1, opt.weight_bound) if s.updated else np.zeros_like(bad_x)
             bad_a = _bad_rows(s.W_A, 1, opt.weight_bound) if s.updated else np.zeros_like(bad_x)
-        bad = bad_x | bad_c | bad_a | s.failed
+        bad = bad_x | bad_c | bad_a | s.failed | s.bad_g
         good = act[~bad]
         new = [a.copy() for a in old]
         for full, part in zip(new, (s.x_new, s.W_c, s.W_A, s.X, s.Y, s.E_c), strict=True):
@@ -695,15 +730,17 @@ class OnlineRegulator:
             idx = tuple(int(v) for v in np.unravel_index(b, batch)) if batch else ()
             if bad_x[i]:
                 what, arr, bound = "state", s.info.x_next, opt.state_bound
-            elif s.failed[i]:
+            elif s.failed[i] or s.bad_g[i]:
                 what, arr, bound = "", None, 0.0
             elif bad_c[i]:
                 what, arr, bound = "critic weights", s.W_c, opt.weight_bound
             else:
                 what, arr, bound = "actor weights", s.W_A, opt.weight_bound
-            if arr is None:
-                reason = (f"X_k^T is singular or not finite in update (26) (solver="
-                          f"{opt.solver!r})")
+            if arr is None and s.failed[i]:
+                reason = (f"X_k^T is singular or not finite in update (26) (or its SVD "
+                          f"failed; solver={opt.solver!r})")
+            elif arr is None:
+                reason = _G_REASON
             else:
                 with np.errstate(invalid="ignore"):
                     big = float(np.max(np.abs(arr[i])))
@@ -736,9 +773,14 @@ class OnlineRegulator:
         control with g(x_k) and dJ/dx = grad phi^T(x_{k+1}) W_c (for a quadratic cost,
         u* = -1/2 R^{-1} g^T(x_k) grad phi^T(x_{k+1}) W_c)."""
         sig = self.sigma(x) if sig is None else sig
+        return self._actor_error(W_A, sig, self.g(x), x_next, W_c)
+
+    def _actor_error(self, W_A: FloatArray, sig: FloatArray, gx: FloatArray,
+                     x_next: FloatArray, W_c: FloatArray) -> FloatArray:
+        """(30) from sigma(x_k) and g(x_k) already evaluated."""
         dV = np.einsum("...ln,...l->...n", self.phi.jacobian(x_next), W_c)
         u_hat = np.einsum("...l,...lm->...m", sig, W_A)
-        return u_hat - self.cost.greedy_control(self.g(x), dV)
+        return u_hat - self.cost.greedy_control(gx, dV)
 
     def actor_update(
         self, W_A: FloatArray, x: FloatArray, x_next: FloatArray, W_c: FloatArray,
@@ -749,7 +791,12 @@ class OnlineRegulator:
         Returns the new actor weights and the error e_{a,k} of (30) before the update.
         """
         sig = self.sigma(x) if sig is None else sig
-        e_a = self.actor_error(W_A, x, x_next, W_c, sig)
+        return self._actor_update(W_A, sig, self.g(x), x_next, W_c)
+
+    def _actor_update(self, W_A: FloatArray, sig: FloatArray, gx: FloatArray,
+                      x_next: FloatArray, W_c: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(31) from sigma(x_k) and g(x_k) already evaluated."""
+        e_a = self._actor_error(W_A, sig, gx, x_next, W_c)
         norm = np.sum(sig * sig, axis=-1)[..., None, None] + 1.0
         return W_A - self.options.alpha_a * sig[..., :, None] * e_a[..., None, :] / norm, e_a
 
@@ -817,7 +864,7 @@ class OnlineRegulator:
         noise, resets = self._batch_excitation(T, rng, batch)
         t0 = time.perf_counter()
         if self.options.backend == "numba":
-            return finish(self._run_numba(state, T, noise, resets, record, t0), throw)
+            return self._finish(self._run_numba(state, T, noise, resets, record, t0), throw)
         Xs = np.empty((T + 1,) + state.x.shape) if record else None
         Us = np.empty((T,) + batch + (self.m,)) if record else None
         Wc = np.empty((T + 1,) + state.W_c.shape) if record else None
@@ -862,9 +909,9 @@ class OnlineRegulator:
             state.k, state.x, state.W_c, state.W_A, state.X, state.Y, state.E_c,
             state.n_filled, state.critic_updates, diverged, diverged_step, diagnostics,
             state.last)
-        cond = (cmin, cmax) if self.options.solver == "lstsq" else None
-        return finish(self._result(final, T, done, (Xs, Us, Wc, WA), dw, cond, message,
-                                   time.perf_counter() - t0), throw)
+        cond = (cmin, cmax) if self.options.solver != "ridge" else None
+        return self._finish(self._result(final, T, done, (Xs, Us, Wc, WA), dw, cond, message,
+                                         time.perf_counter() - t0), throw)
 
     def _result(
         self, final: OnlineRegulatorState, T: int, done: int,
@@ -898,6 +945,13 @@ class OnlineRegulator:
         if cond is not None:
             stats["critic_cond_min"] = np.asarray(cond[0], dtype=float)
             stats["critic_cond_max"] = np.asarray(cond[1], dtype=float)
+            # NaN (no update) compares False: only learners that solved above the bound
+            ill = np.asarray(stats["critic_cond_max"] > self.options.cond_warn)
+            stats["ill_conditioned"] = ill
+            if ill.any():
+                message += (f"; {int(np.count_nonzero(ill))} learner(s) solved (26) with "
+                            f"cond(X_k^T) up to {float(np.nanmax(cond[1])):.3g} > cond_warn = "
+                            f"{self.options.cond_warn:g} (stats['ill_conditioned'])")
         Xs, Us, Wc, WA = hist
         return OnlineRegulatorResult(
             status=status, message=message, n_iter=done, stats=stats, W_c=final.W_c,
@@ -905,6 +959,22 @@ class OnlineRegulator:
             states=Xs, inputs=Us, W_c_hist=Wc, W_A_hist=WA, diverged=final.diverged,
             diverged_step=final.diverged_step, diagnostics=final.diagnostics,
             options=self.options)
+
+    def _finish(self, result: OnlineRegulatorResult, throw: bool) -> OnlineRegulatorResult:
+        """:func:`adpkit.solution.finish`, after the conditioning warning (``throw=True``)."""
+        ill = result.stats.get("ill_conditioned")
+        if throw and ill is not None and np.any(ill):
+            who = f"learner(s) {_indices(ill)}" if np.ndim(ill) else "the learner"
+            warnings.warn(IllConditionedWarning(
+                f"online regulator: {who} solved the critic update (26) with "
+                f"cond(X_k^T) up to {float(np.nanmax(result.stats['critic_cond_max'])):.3g}, "
+                f"above cond_warn = {self.options.cond_warn:g}: its weights may carry large "
+                "rounding or truncation errors (a window j of past transitions inside one "
+                "reset segment holds a single trajectory; the default is max(L, reset_every + "
+                "1)); use a longer window, more excitation, or cond_warn=inf where this is "
+                "expected"),
+                stacklevel=3)
+        return finish(result, throw)
 
     def _run_numba(
         self, state: OnlineRegulatorState, T: int, noise: FloatArray | None,
@@ -1019,6 +1089,29 @@ class OnlineRegulator:
                                options=self.options.replace(**changes))
 
 
+def default_window(L: int, options: OnlineRegulatorOptions) -> int:
+    """The default window j of (24) for L critic features: max(L, reset_every + 1) when the
+    state is reset (``excitation`` "reset" or "both") and the solver is not "solve", else L.
+
+    Why: a window that lies inside one reset segment holds a single closed-loop trajectory
+    x_{k+1} = A_c x_k. For a linear plant and quadratic features, phi(x_k) along it is a sum of
+    geometric sequences in the products lambda_i lambda_j of A_c's eigenvalues, so X_k is a
+    Vandermonde-like matrix in those products; they cluster near 1 for a slowly decaying loop
+    and cond(X_k) reaches 1e12 or more (the 3-state plant of issue 9: 1e11-1e18 with j = L = 6,
+    resets every 10 steps). A window of reset_every + 1 transitions always holds the end of
+    one segment and the start of the next, from an independent initial state (measured: 4e7 at
+    most, every learner converged). Example 1 (L = 15 > 11) keeps j = L; a longer window
+    there (j = 20 or 30, the least-squares reading of (26)) met B1/B2 for 0 of 10 seeds, which
+    is why the rule is not j = 2L. "solve" is the LU solve of a square X_k, so j = L there.
+    """
+    if options.solver == "solve" or not options.resets:
+        return int(L)
+    return max(int(L), int(options.reset_every) + 1)
+
+
+_G_REASON = "g(x_k) of the actor update (30) is not finite"
+
+
 def _bound_reason(what: str, big: float, bound: float) -> str:
     return f"max |{what}| = {big:.3g} exceeds {bound:g} (or is not finite)"
 
@@ -1063,8 +1156,7 @@ def _truncated_pinv(A: FloatArray, rcond: float) -> tuple[FloatArray, FloatArray
     singular values <= rcond * s_max dropped, computed as numpy's ``pinv(A, rtol=rcond)`` does
     (the same operations, so the same numbers), plus s_max / s_min from the same SVD."""
     u, s, vt = np.linalg.svd(A, full_matrices=False)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cond = s[..., 0] / s[..., -1]
+    cond = _singular_value_ratio(s)
     large = s > rcond * np.amax(s, axis=-1, keepdims=True)
     s_inv = np.divide(1, s, where=large, out=s.copy())
     s_inv[~large] = 0
@@ -1077,8 +1169,9 @@ def _critic_solve(
     ridge: float,
 ) -> tuple[FloatArray, np.ndarray, FloatArray | None]:
     """(26) per learner: (W_{c,k+1}, failed, cond). ``failed`` marks the learners whose X_k^T is
-    singular ("solve") or not finite (their W is NaN, the others are computed as usual); cond
-    is the condition number of X_k^T for "lstsq" (None for the other solvers)."""
+    singular ("solve"), not finite or whose SVD did not converge (their W is NaN, the others are
+    computed as usual); cond is the condition number of X_k^T for "lstsq" and "solve" (None
+    for "ridge")."""
     batch = X.shape[:-2]
     failed = np.asarray(~np.all(np.isfinite(X), axis=(-2, -1)))
     if failed.any():
@@ -1096,14 +1189,50 @@ def _critic_solve(
         W = np.asarray((X @ z[..., None])[..., 0], dtype=float)
     elif solver == "solve":
         W = _solve_each(XT, rhs, failed)
+        cond = _each(lambda A: _singular_value_ratio(np.linalg.svd(A, compute_uv=False)), XT,
+                     (), failed)
     else:
-        P, cond = _truncated_pinv(XT, rcond)
+        P, cond = _each(lambda A: _truncated_pinv(A, rcond), XT,
+                        (XT.shape[-1], XT.shape[-2]), failed)
         W = np.einsum("...lj,...j->...l", P, rhs)
     if failed.any():
         W = np.where(failed[..., None], np.nan, W)
         if cond is not None:
             cond = np.where(failed, np.nan, cond)
     return W, failed.reshape(batch), cond
+
+
+def _each(fun: Callable[[FloatArray], Any], A: FloatArray, shape: tuple[int, ...],
+          failed: np.ndarray) -> Any:
+    """``fun`` on the stack A (..., p, q) at once; if LAPACK fails (an SVD that does not
+    converge), on each matrix alone, marking the failing ones in ``failed`` (in place; NaN
+    there). ``shape`` is the per-matrix shape of ``fun``'s output, () for a scalar; a pair
+    of outputs (``_truncated_pinv``) comes back as a pair."""
+    try:
+        return fun(A)
+    except np.linalg.LinAlgError:
+        batch = A.shape[:-2]
+        if shape == ():
+            out = np.full(batch, np.nan)
+            for i in np.ndindex(batch):
+                try:
+                    out[i] = fun(A[i])
+                except np.linalg.LinAlgError:
+                    failed[i] = True
+            return out
+        P, c = np.full(batch + shape, np.nan), np.full(batch, np.nan)
+        for i in np.ndindex(batch):
+            try:
+                P[i], c[i] = fun(A[i])
+            except np.linalg.LinAlgError:
+                failed[i] = True
+        return P, c
+
+
+def _singular_value_ratio(s: FloatArray) -> FloatArray:
+    """s_max / s_min per row of the singular values s (..., r) (inf for a singular matrix)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.asarray(s[..., 0] / s[..., -1], dtype=float)
 
 
 def _solve_each(A: FloatArray, b: FloatArray, failed: np.ndarray) -> FloatArray:

@@ -7,6 +7,7 @@ compared with the DARE (Tier B1/B2).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,12 +29,15 @@ SLIDE_WA = (0.6208, 1.2586)
 class Config:
     """Parameters. j, x0, run length and excitation are UNKNOWN in the source (S0-06); the
     defaults are the spec's recommendations (III notes 1-2), not the paper's: ``regulator``
-    holds the learner's options (alpha_c = 1e-6, alpha_a = 0.1, j = L = 15, rcond = 1e-7,
-    state resets every 10 steps uniformly in [-1, 1]^2; ``--set regulator.alpha_a=0.2``), and
-    x0 is drawn uniformly in the reset box."""
+    holds the learner's options (alpha_c = 1e-6, alpha_a = 0.1, j = L = 15 set explicitly,
+    rcond = 1e-7, state resets every 10 steps uniformly in [-1, 1]^2; ``--set
+    regulator.alpha_a=0.2``), and x0 is drawn uniformly in the reset box. ``cond_warn`` is
+    inf: X_k's condition number reaches 1e15 on this example by design (the high-order
+    differences of phi are tiny) and the truncation ``rcond`` handles it (module docstring of
+    :mod:`adpkit.learners.online_regulator`)."""
 
     n_steps: int = 3000
-    regulator: OnlineRegulatorOptions = OnlineRegulatorOptions()
+    regulator: OnlineRegulatorOptions = OnlineRegulatorOptions(j=15, cond_warn=math.inf)
     u0: tuple[float, float] = (0.5, 1.4)
 
 

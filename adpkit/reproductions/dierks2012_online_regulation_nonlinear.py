@@ -26,6 +26,7 @@ the spec, so that baseline is substituted by the HDP above and the figures are t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,10 +60,11 @@ class Config(LinearConfig):
     ``n_learners`` independent learners (own seeds and x0 uniform in the reset box) run
     batched with on_divergence = "freeze", so a diverging one is reported, not fatal. HDP
     mesh, box of its bounded actor minimization, cost horizon and the cost initial states are
-    this library's choices (S0-05b leaves them UNKNOWN)."""
+    this library's choices (S0-05b leaves them UNKNOWN). j = L = 15 and cond_warn = inf as in
+    example 1 (:class:`~adpkit.reproductions.dierks2012_online_regulation_linear.Config`)."""
 
     regulator: OnlineRegulatorOptions = OnlineRegulatorOptions(
-        reset_low=-0.5, reset_high=0.5, on_divergence="freeze")
+        j=15, reset_low=-0.5, reset_high=0.5, cond_warn=math.inf, on_divergence="freeze")
     n_learners: int = 16
     u0: tuple[float, float] = (0.4, 1.24)
     hdp_mesh_per_axis: int = 21
