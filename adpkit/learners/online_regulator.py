@@ -155,9 +155,9 @@ class OnlineRegulatorOptions(Options):
         learner in ``stats["ill_conditioned"]``; the numbers are not changed. Default 1e10:
         the forward error of the solve is up to cond * eps, 2e-6 relative at 1e10 at every
         step, and on the 3-state plant of ``tests/learners/test_online_regulator_trust.py``
-        every learner with the default window stayed below 4e7 while the window j = L, whose
-        learners diverged or stalled, reached 1e11 to 1e18. Monitored for solvers "lstsq" and
-        "solve" (one SVD of X_k^T per step); "ridge" bounds its own conditioning by
+        every learner with the default window stayed below 4e7 (all converged) while the two
+        that diverged with the window j = L reached 2.9e13 and 2.8e18. Monitored for solvers
+        "lstsq" and "solve" (one SVD of X_k^T per step); "ridge" bounds its own conditioning by
         (1 + ridge) / ridge and is not monitored. Example 1 (S0-06) has cond up to 1e15 by
         design (the truncation ``rcond`` handles it), so its reproductions set inf.
     on_divergence : what a learner that crosses a bound, goes non-finite, meets a singular
@@ -1097,12 +1097,13 @@ def default_window(L: int, options: OnlineRegulatorOptions) -> int:
     x_{k+1} = A_c x_k. For a linear plant and quadratic features, phi(x_k) along it is a sum of
     geometric sequences in the products lambda_i lambda_j of A_c's eigenvalues, so X_k is a
     Vandermonde-like matrix in those products; they cluster near 1 for a slowly decaying loop
-    and cond(X_k) reaches 1e12 or more (the 3-state plant of issue 9: 1e11-1e18 with j = L = 6,
-    resets every 10 steps). A window of reset_every + 1 transitions always holds the end of
-    one segment and the start of the next, from an independent initial state (measured: 4e7 at
-    most, every learner converged). Example 1 (L = 15 > 11) keeps j = L; a longer window
-    there (j = 20 or 30, the least-squares reading of (26)) met B1/B2 for 0 of 10 seeds, which
-    is why the rule is not j = 2L. "solve" is the LU solve of a square X_k, so j = L there.
+    and cond(X_k) reaches 1e12 or more (the 3-state plant of issue 9, j = L = 6, resets every
+    10 steps: up to 2.8e18; 2 of 8 learners diverged, none converged). A window of
+    reset_every + 1 transitions always holds the end of one segment and the start of the
+    next, from an independent initial state (measured: 4e7 at most, every learner converged).
+    Example 1 (L = 15 > 11) keeps j = L; a longer window there (j = 20 or 30, the least-squares
+    reading of (26)) met B1/B2 for 0 of 10 seeds, which is why the rule is not j = 2L.
+    "solve" is the LU solve of a square X_k, so j = L there.
     """
     if options.solver == "solve" or not options.resets:
         return int(L)
