@@ -950,8 +950,8 @@ class OnlineRegulator:
             stats["ill_conditioned"] = ill
             if ill.any():
                 message += (f"; {int(np.count_nonzero(ill))} learner(s) solved (26) with "
-                            f"cond(X_k^T) up to {float(np.nanmax(cond[1])):.3g} > cond_warn = "
-                            f"{self.options.cond_warn:g} (stats['ill_conditioned'])")
+                            f"cond(X_k^T) > cond_warn = {self.options.cond_warn:g} "
+                            "(stats['ill_conditioned'], stats['critic_cond_max'])")
         Xs, Us, Wc, WA = hist
         return OnlineRegulatorResult(
             status=status, message=message, n_iter=done, stats=stats, W_c=final.W_c,

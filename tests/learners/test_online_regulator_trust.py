@@ -279,3 +279,23 @@ def test_default_window_rule_and_the_reproductions_keep_j_equal_L():
     # the paper's window j = L = 15 is set explicitly in the reproductions' Configs
     for cfg in (linear_repro.Config(), nonlinear_repro.Config()):
         assert cfg.regulator.j == 15 and cfg.regulator.cond_warn == np.inf
+
+
+def test_numba_backend_has_the_same_window_and_conditioning_monitor():
+    # the compiled kernel gets the same default window and the same stats / warning
+    from adpkit.systems.linear import DiscreteLinearSystem
+
+    plant = DiscreteLinearSystem(ISSUE9.A, ISSUE9.B)
+    x0, W_A0, rngs = _x0()[:3], _initial_actor(ISSUE9), [0, 1, 2]
+    runs = {}
+    for backend in ("numpy", "numba"):
+        reg = _learner(plant, cond_warn=1e5, backend=backend)
+        assert reg.j == 11
+        with pytest.warns(IllConditionedWarning, match="solved the critic update"):
+            runs[backend] = reg.run(x0, 300, rngs, W_A0=W_A0, record=False)
+    a, b = runs["numpy"], runs["numba"]
+    assert a.message == b.message
+    np.testing.assert_array_equal(a.stats["ill_conditioned"], b.stats["ill_conditioned"])
+    np.testing.assert_allclose(b.stats["critic_cond_max"], a.stats["critic_cond_max"],
+                               rtol=1e-6)
+    np.testing.assert_allclose(b.W_A, a.W_A, rtol=0, atol=1e-10)
