@@ -20,7 +20,9 @@ def test_config_nests_the_regulator_options():
     exp = get_experiment("dierks2012_online_regulation_linear")
     cfg = exp.make_config(overrides={"regulator.alpha_a": "0.2"})
     assert isinstance(cfg.regulator, OnlineRegulatorOptions)
-    assert cfg.regulator == OnlineRegulatorOptions(alpha_a=0.2)  # the learner's own defaults
+    # the learner's own defaults, with the paper's window j = L = 15 and no conditioning
+    # warning (cond(X_k) ~ 1e15 on example 1 by design) set explicitly
+    assert cfg.regulator == OnlineRegulatorOptions(alpha_a=0.2, j=15, cond_warn=float("inf"))
     # no copied option fields beside the nested ones
     names = {f.name for f in dataclasses.fields(cfg)}
     assert not names & set(OnlineRegulatorOptions.field_names())
