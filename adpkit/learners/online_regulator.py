@@ -1281,7 +1281,8 @@ def critic_update(
     Raises
     ------
     DivergenceError
-        when X_k^T is singular (solver "solve") or not finite for some learner of the stack
+        when X_k^T is singular (solver "solve"), not finite or its SVD fails for some learner
+        of the stack
         (:class:`OnlineRegulator` instead freezes only that learner with
         ``on_divergence="freeze"``).
     """
@@ -1293,8 +1294,8 @@ def critic_update(
                                  np.asarray(E_c, float), alpha_c, solver, rcond, ridge)
     if failed.any():
         raise DivergenceError(
-            f"X_k^T is singular or not finite in update (26) for learner(s) {_indices(failed)};"
-            " use solver='lstsq' or more excitation"
+            f"X_k^T is singular or not finite in update (26) for learner(s) {_indices(failed)}"
+            " (or its SVD failed); use solver='lstsq' or more excitation"
         )
     return W
 
