@@ -1230,7 +1230,7 @@ def _each(fun: Callable[[FloatArray], Any], A: FloatArray, shape: tuple[int, ...
         return P, c
 
 
-def _singular_value_ratio(s: FloatArray) -> FloatArray:
+def _singular_value_ratio(s: np.ndarray) -> FloatArray:
     """s_max / s_min per row of the singular values s (..., r) (inf for a singular matrix)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.asarray(s[..., 0] / s[..., -1], dtype=float)
