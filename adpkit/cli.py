@@ -74,6 +74,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from adpkit.reproductions import registry
     from adpkit.reproductions._runner import (
+        RunRecord,
         is_complete_run,
         metrics_payload,
         run_experiment,
@@ -98,7 +99,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         )
         return 2
     summary = out / "summary.md"
-    records, failures = [], {}
+    records: list[RunRecord] = []
+    failures: dict[str, str] = {}
 
     def write_summary(pending: list[str]) -> None:
         payloads = [metrics_payload(r) for r in records]

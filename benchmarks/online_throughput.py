@@ -62,8 +62,11 @@ def plain_loop(n_steps: int, seed: int = 0) -> None:
 
 def batched(B: int, n_steps: int, backend: str = "numpy", solver: str = "lstsq",
             ridge: float = 1e-14, seeds: range | None = None) -> OnlineRegulatorResult:
+    # the S0-06 window j = L = 15; X_k reaches cond 1e15 by design there (the rcond cut-off
+    # handles it), so the conditioning warning is off as in the reproduction
     reg = example1_learner(OnlineRegulatorOptions(
-        on_divergence="freeze", backend=backend, solver=solver, ridge=ridge))  # type: ignore[arg-type]
+        on_divergence="freeze", backend=backend, solver=solver, ridge=ridge,  # type: ignore[arg-type]
+        j=15, cond_warn=float("inf")))
     rngs = [np.random.default_rng(s) for s in (range(B) if seeds is None else seeds)]
     x0 = np.stack([r.uniform(-1, 1, 2) for r in rngs])
     return reg.run(x0, n_steps, rngs, W_A0=initial_actor_weights([0.5, 1.4], 12), record=False)

@@ -225,7 +225,7 @@ def dare(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> RiccatiSolut
         lambda P: float(np.max(np.abs(A.T @ P @ A)) + np.max(np.abs(P)) + np.max(np.abs(Q))),
         A, B, Q, R, "dare",
     )
-    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    K = np.asarray(np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A), dtype=float)
     ev = np.linalg.eigvals(A - B @ K)
     if not np.max(np.abs(ev)) < 1:
         raise InaccurateSolutionError(
@@ -247,7 +247,7 @@ def care(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> RiccatiSolut
         lambda P: float(2 * np.max(np.abs(A.T @ P)) + np.max(np.abs(Q))),
         A, B, Q, R, "care",
     )
-    K = np.linalg.solve(R, B.T @ P)
+    K = np.asarray(np.linalg.solve(R, B.T @ P), dtype=float)
     ev = np.linalg.eigvals(A - B @ K)
     if not np.max(ev.real) < 0:
         raise InaccurateSolutionError(
