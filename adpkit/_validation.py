@@ -110,3 +110,16 @@ def check_last_axis(name: str, arr: FloatArray, size: int) -> None:
     """Raise unless the last axis of ``arr`` has ``size`` entries."""
     if arr.ndim == 0 or arr.shape[-1] != size:
         raise ShapeError(f"{name} must have shape (..., {size}), got {arr.shape}")
+
+
+def batched_weights(
+    name: str, W: ArrayLike | None, batch: tuple[int, ...], shape: tuple[int, ...]
+) -> FloatArray:
+    """Initial weights for a batch of learners: zeros (None), one ``shape`` array shared by the
+    whole batch, or one per learner of shape ``batch + shape``; a fresh writable copy."""
+    if W is None:
+        return np.zeros(batch + shape)
+    W = as_float_array(name, W)
+    if W.shape == shape or W.shape == batch + shape:
+        return np.array(np.broadcast_to(W, batch + shape))
+    raise ShapeError(f"{name} must have shape {shape} or {batch + shape}, got {W.shape}")

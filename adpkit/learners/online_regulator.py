@@ -92,7 +92,7 @@ import numpy as np
 from adpkit._linalg import as_generator
 from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, check_last_axis
+from adpkit._validation import as_float_array, batched_weights, check_last_axis
 from adpkit.bases.base import Basis
 from adpkit.costs.base import StateQuadraticCost
 from adpkit.costs.quadratic import QuadraticCost
@@ -552,8 +552,8 @@ class OnlineRegulator:
         x = as_float_array("x0", x0)
         check_last_axis("x0", x, self.n)
         batch = x.shape[:-1]
-        W_c = self._weights("W_c0", W_c0, batch, (self.L,))
-        W_A = self._weights("W_A0", W_A0, batch, (self.La, self.m))
+        W_c = batched_weights("W_c0", W_c0, batch, (self.L,))
+        W_A = batched_weights("W_A0", W_A0, batch, (self.La, self.m))
         gx = np.asarray(self.g(x))
         want = batch + (self.n, self.m)
         if gx.shape != want:
@@ -565,15 +565,6 @@ class OnlineRegulator:
         Y = np.zeros(batch + (self.j,))
         return OnlineRegulatorState(0, x.copy(), W_c, W_A, X, Y, Y.copy(), 0, 0,
                                     np.zeros(batch, dtype=bool), np.full(batch, -1), ())
-
-    def _weights(self, name: str, W: ArrayLike | None, batch: tuple[int, ...],
-                 shape: tuple[int, ...]) -> FloatArray:
-        if W is None:
-            return np.zeros(batch + shape)
-        W = as_float_array(name, W)
-        if W.shape == shape or W.shape == batch + shape:
-            return np.array(np.broadcast_to(W, batch + shape))
-        raise ShapeError(f"{name} must have shape {shape} or {batch + shape}, got {W.shape}")
 
     def control(self, state: OnlineRegulatorState) -> FloatArray:
         """The actor's output u^_k = W_{A,k}^T sigma(x_k) (29), shape (..., m)."""

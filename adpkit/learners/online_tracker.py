@@ -45,7 +45,7 @@ import numpy as np
 from adpkit._linalg import as_generator
 from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, check_last_axis
+from adpkit._validation import as_float_array, batched_weights, check_last_axis
 from adpkit.bases.base import Basis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
@@ -354,9 +354,9 @@ class OnlineTracker:
         j = self.options.j
         zeros = np.zeros(batch + (j,))
         return OnlineTrackerState(
-            0, x.copy(), _weights("theta0", theta0, batch, (self.Ld, self.m)),
-            _weights("W_ec0", W_ec0, batch, (self.L,)),
-            _weights("W_ea0", W_ea0, batch, (self.La, self.m)),
+            0, x.copy(), batched_weights("theta0", theta0, batch, (self.Ld, self.m)),
+            batched_weights("W_ec0", W_ec0, batch, (self.L,)),
+            batched_weights("W_ea0", W_ea0, batch, (self.La, self.m)),
             np.zeros(batch + (self.L, j)), zeros, zeros.copy(), 0,
             np.full(batch + (self.m,), np.nan), np.zeros(batch, dtype=bool),
             np.full(batch, -1), ())
@@ -562,16 +562,6 @@ class OnlineTracker:
         return OnlineTracker(self.system, self.cost, self.phi, self.sigma, self.psi,
                              g=self.g_fun, learn=self.learn, output=self.output,
                              options=self.options.replace(**changes))
-
-
-def _weights(name: str, W: ArrayLike | None, batch: tuple[int, ...],
-             shape: tuple[int, ...]) -> FloatArray:
-    if W is None:
-        return np.zeros(batch + shape)
-    W = as_float_array(name, W)
-    if W.shape == shape or W.shape == batch + shape:
-        return np.array(np.broadcast_to(W, batch + shape))
-    raise ShapeError(f"{name} must have shape {shape} or {batch + shape}, got {W.shape}")
 
 
 def _per_learner(name: str, a: ArrayLike, B: int, dim: int) -> FloatArray:
