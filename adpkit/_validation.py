@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from typing import Any
 
@@ -16,16 +17,43 @@ from adpkit.errors import (
     UnknownOptionError,
 )
 
+#: dtype kinds accepted as real numbers: signed/unsigned integers, floats, and object arrays
+#: (checked entry by entry on conversion); bool 'b', complex 'c', strings 'U'/'S' are refused
+_REAL_KINDS = frozenset("iufO")
 
-def as_float_array(name: str, value: ArrayLike, ndim: int | None = None) -> FloatArray:
-    """Convert ``value`` to a finite float64 array, optionally of a given ``ndim``."""
+
+def as_float_array(
+    name: str, value: ArrayLike, ndim: int | None = None, *, finite: bool = True
+) -> FloatArray:
+    """Convert ``value`` to a finite float64 array, optionally of a given ``ndim``.
+
+    ``finite=False`` lets NaN and inf through (for evaluations whose caller checks them).
+    Only real numbers are accepted: strings, bools, complex numbers, ragged nestings and
+    objects without a real value are refused with :class:`ShapeError` naming ``name``.
+    """
+    if isinstance(value, str | bytes):
+        raise ShapeError(f"{name} must be a real numeric array, got a string {value!r:.40}")
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{name} must be a numeric array, got {type(value).__name__}") from exc
+        raw = np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ShapeError(
+            f"{name} must be a real numeric array (not ragged), got {type(value).__name__}"
+        ) from exc
+    if raw.dtype.kind not in _REAL_KINDS:
+        raise ShapeError(
+            f"{name} must be a real numeric array, got dtype {raw.dtype} "
+            f"({type(value).__name__})"
+        )
+    try:
+        arr = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ShapeError(
+            f"{name} must be a real numeric array, got {type(value).__name__} with entries "
+            f"that are not real numbers"
+        ) from exc
     if ndim is not None and arr.ndim != ndim:
         raise ShapeError(f"{name} must have {ndim} dimension(s), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if finite and not np.all(np.isfinite(arr)):
         raise NonFiniteError(f"{name} contains NaN or inf")
     return arr
 
@@ -45,6 +73,11 @@ def as_matrix(name: str, value: ArrayLike, shape: tuple[int | None, int | None])
             arr = arr.reshape(1, -1)
     if arr.ndim != 2:
         raise ShapeError(f"{name} must be a matrix, got shape {arr.shape}")
+    if arr.size == 0:
+        raise ShapeError(
+            f"{name} must have at least one row and at least one column (at least 1 x 1), "
+            f"got shape {arr.shape}"
+        )
     for axis, want in enumerate(shape):
         if want is not None and arr.shape[axis] != want:
             expected = tuple("*" if s is None else s for s in shape)
@@ -91,18 +124,85 @@ def check_psd(name: str, M: FloatArray, strict: bool, tol: float = 1e-12) -> Non
 def check_option(name: str, value: Any, valid: Iterable[Any]) -> None:
     """Raise :class:`UnknownOptionError` unless ``value`` is one of ``valid``."""
     valid = tuple(valid)
-    if value not in valid:
+    if not any(option_equals(value, v) for v in valid):
         raise UnknownOptionError(
-            f"unknown {name} {value!r}; valid values are: {', '.join(map(repr, valid))}"
+            f"unknown {name} {value!r:.60}; valid values are: {', '.join(map(repr, valid))}"
         )
+
+
+def option_equals(value: Any, valid: Any) -> bool:
+    """Whether option ``value`` is the valid choice ``valid``: same kind (a bool is not 1, 1.0
+    is not "1") and equal; an array or any object whose ``==`` is not a plain bool never is."""
+    if isinstance(value, bool | np.bool_) != isinstance(valid, bool):
+        return False
+    if isinstance(valid, str):
+        return isinstance(value, str) and value == valid
+    if isinstance(valid, bool):
+        return bool(value) == valid
+    if valid is None:
+        return value is None
+    if isinstance(valid, int):
+        return isinstance(value, int | np.integer) and int(value) == valid
+    try:
+        return bool(type(value) is type(valid) and value == valid)
+    except (TypeError, ValueError):
+        return False
+
+
+def as_real(name: str, value: Any) -> float:
+    """``value`` as a Python float: a real number (int, float, numpy scalar or 0-d array).
+
+    A bool, a string, a complex number, an array of more than one entry or any other object
+    raises :class:`InvalidParameterError` naming ``name``; an int beyond the float range
+    becomes +-inf (so that a finiteness check after it names the value). NaN and inf pass.
+    """
+    if isinstance(value, int) and not isinstance(value, bool):
+        try:
+            return float(value)
+        except OverflowError:
+            return math.copysign(math.inf, value)
+    arr = None
+    if not isinstance(value, bool | np.bool_ | str | bytes):
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError):
+            arr = None
+    if arr is None or arr.ndim != 0 or arr.dtype.kind not in "iuf":
+        raise InvalidParameterError(
+            f"{name} must be a real number, got {value!r:.60} ({type(value).__name__})"
+        )
+    return float(arr)
+
+
+def as_int(name: str, value: Any, minimum: int | None = None) -> int:
+    """``value`` as a Python int: an int, a numpy integer or an integral finite float (5.0).
+
+    A bool, a string, a fractional or non-finite float or any other object raises
+    :class:`InvalidParameterError` naming ``name``, as does a value below ``minimum``.
+    """
+    if isinstance(value, bool | np.bool_):
+        ok = False
+    elif isinstance(value, int | np.integer):
+        ok = True
+    else:
+        ok = isinstance(value, float | np.floating) and math.isfinite(value) and float(
+            value).is_integer()
+    if not ok:
+        raise InvalidParameterError(
+            f"{name} must be an integer, got {value!r:.60} ({type(value).__name__})"
+        )
+    v = int(value)
+    if minimum is not None and v < minimum:
+        raise InvalidParameterError(f"{name} must be >= {minimum}, got {v}")
+    return v
 
 
 def check_positive(name: str, value: float, allow_zero: bool = False) -> float:
     """Raise unless ``value`` is a finite positive (or non-negative) number."""
-    v = float(value)
+    bound = ">= 0" if allow_zero else "> 0"
+    v = as_real(name, value)
     if not np.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise InvalidParameterError(f"{name} must be finite and {bound}, got {value!r}")
+        raise InvalidParameterError(f"{name} must be finite and {bound}, got {value!r:.60}")
     return v
 
 

@@ -33,6 +33,7 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
+from adpkit._validation import option_equals
 from adpkit.errors import InvalidParameterError, UnknownOptionError
 
 __all__ = ["Options", "option", "resolve_options"]
@@ -85,7 +86,7 @@ def _coerce(tp: Any, value: Any, meta: Mapping[str, Any]) -> Any:
     if tp is Any:
         return value
     if origin is Literal:
-        if value not in args or isinstance(value, bool) != any(isinstance(a, bool) for a in args):
+        if not any(option_equals(value, a) for a in args):
             raise _Mismatch(_describe(tp))
         return value
     if origin in (typing.Union, types.UnionType):
@@ -124,9 +125,14 @@ def _coerce(tp: Any, value: Any, meta: Mapping[str, Any]) -> Any:
             return int(value)
         raise _Mismatch("an integer")
     if tp is float:
-        if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+        if isinstance(value, bool | np.bool_ | np.complexfloating) or not isinstance(
+            value, int | float | np.integer | np.floating
+        ):
             raise _Mismatch("a real number")
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:
+            raise _Mismatch("a finite real number") from None
         if math.isnan(v) or (math.isinf(v) and not meta.get("allow_inf")):
             raise _Mismatch("a finite real number")
         return v

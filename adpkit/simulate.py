@@ -7,17 +7,28 @@ of shape (T+1, B, n).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, check_last_axis, check_positive
+from adpkit._validation import (
+    as_float_array,
+    as_int,
+    as_real,
+    check_last_axis,
+    check_positive,
+)
 from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
 from adpkit.systems.base import ContinuousTimeSystem, DiscreteTimeSystem
 
 Policy = Callable[[FloatArray, int], FloatArray]
+
+#: the most output samples simulate_ct records (a trajectory array holds at most 1000 times
+#: as many numbers): a larger request is surely a typo and would only exhaust the memory
+MAX_SAMPLES = 10_000_000
 """A feedback law u = policy(x, k) for x of shape (..., n) returning (..., m).
 
 ``k`` is the sample index (DT) or the time (CT), passed positionally, so a bound method
@@ -79,13 +90,14 @@ def simulate(
             f"system must be a DiscreteTimeSystem, got {type(system).__name__}; "
             "use simulate_ct for continuous-time systems"
         )
+    _check_callables(policy, cost)
     x = as_float_array("x0", x0)
     check_last_axis("x0", x, system.n_states)
-    if int(n_steps) < 0:
-        raise InvalidParameterError(f"n_steps must be >= 0, got {n_steps}")
-    T = int(n_steps)
-    X = np.empty((T + 1,) + x.shape)
-    U = np.empty((T,) + x.shape[:-1] + (system.n_inputs,))
+    T = as_int("n_steps", n_steps, minimum=0)
+    divergence_bound = check_positive("divergence_bound", divergence_bound)
+    dt = check_positive("dt", dt)
+    X = _allocate("n_steps", (T + 1,) + x.shape)
+    U = _allocate("n_steps", (T,) + x.shape[:-1] + (system.n_inputs,))
     X[0] = x
     for k in range(T):
         U[k] = _policy_output(policy(X[k], k), U[k].shape, X[k].shape)
@@ -117,9 +129,25 @@ def simulate_ct(
     """
     from scipy.integrate import solve_ivp
 
+    if not isinstance(system, ContinuousTimeSystem):
+        raise InvalidParameterError(
+            f"system must be a ContinuousTimeSystem, got {type(system).__name__}; "
+            "use simulate for discrete-time systems"
+        )
+    _check_callables(policy, cost)
+    if disturbance is not None and not callable(disturbance):
+        raise InvalidParameterError(
+            f"disturbance must be a callable d(t) or None, got {type(disturbance).__name__}"
+        )
     x0 = as_float_array("x0", x0)
     check_last_axis("x0", x0, system.n_states)
-    check_positive("t_final - t0", float(t_final) - float(t0))
+    t_final, t0 = as_real("t_final", t_final), as_real("t0", t0)
+    check_positive("t_final - t0", t_final - t0)
+    n_samples = as_int("n_samples", n_samples, minimum=2)
+    if n_samples > MAX_SAMPLES:
+        raise InvalidParameterError(f"n_samples must be <= {MAX_SAMPLES}, got {n_samples}")
+    rtol, atol = check_positive("rtol", rtol), check_positive("atol", atol)
+    divergence_bound = check_positive("divergence_bound", divergence_bound)
     shape = x0.shape
 
     u_shape = shape[:-1] + (system.n_inputs,)
@@ -130,8 +158,8 @@ def simulate_ct(
     def rhs(t: float, z: FloatArray) -> FloatArray:
         x = z[: x0.size].reshape(shape)
         u = u_of(x, t)
-        d = None if disturbance is None else np.broadcast_to(
-            np.asarray(disturbance(t), float), shape[:-1] + (system.n_disturbances,)
+        d = None if disturbance is None else _output(
+            "disturbance", disturbance(t), shape[:-1] + (system.n_disturbances,), shape
         )
         dx = system.xdot(x, u, d)
         dJ = np.zeros(shape[:-1]) if cost is None else cost.stage(x, u)  # type: ignore[attr-defined]
@@ -141,7 +169,7 @@ def simulate_ct(
         return divergence_bound - float(np.max(np.abs(z[: x0.size])))
 
     escaped.terminal = True  # type: ignore[attr-defined]
-    t_eval = np.linspace(t0, t_final, int(n_samples))
+    t_eval = np.linspace(t0, t_final, n_samples)
     z0 = np.concatenate([x0.ravel(), np.zeros(int(np.prod(shape[:-1])))])
     sol = solve_ivp(rhs, (t0, t_final), z0, t_eval=t_eval, rtol=rtol, atol=atol, events=escaped)
     if sol.status != 0 or sol.y.shape[1] != len(t_eval):
@@ -161,19 +189,47 @@ def _policy_output(u: object, want: tuple[int, ...], x_shape: tuple[int, ...]) -
 
     An output that broadcasts to (..., m) is accepted (a constant (m,) input for a batch).
     """
+    return _output("the policy", u, want, x_shape)
+
+
+def _output(what: str, u: object, want: tuple[int, ...], x_shape: tuple[int, ...]) -> FloatArray:
+    """A user callable's output ``u`` broadcast to the float shape ``want``, or a ShapeError
+    (NaN and inf pass: the divergence check names them)."""
     try:
-        arr = np.asarray(u, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(
-            f"the policy must return a numeric array of shape {want}, got {type(u).__name__}"
-        ) from exc
+        arr = as_float_array(f"the output of {what}", u, finite=False)  # type: ignore[arg-type]
+    except ShapeError as exc:
+        raise ShapeError(f"{what} must return a real numeric array of shape {want}: {exc}") \
+            from None
     try:
         return np.broadcast_to(arr, want)
     except ValueError:
         raise ShapeError(
-            f"the policy returned shape {arr.shape} for x of shape {x_shape}; expected "
+            f"{what} returned shape {arr.shape} for x of shape {x_shape}; expected "
             f"{want} (..., n_inputs)"
         ) from None
+
+
+def _check_callables(policy: object, cost: object | None) -> None:
+    if not callable(policy):
+        raise InvalidParameterError(
+            f"policy must be a callable policy(x, k), got {type(policy).__name__}"
+        )
+    if cost is not None and not callable(getattr(cost, "stage", None)):
+        raise InvalidParameterError(
+            f"cost must have a method stage(x, u) (e.g. a QuadraticCost) or be None, got "
+            f"{type(cost).__name__}"
+        )
+
+
+def _allocate(name: str, shape: tuple[int, ...]) -> FloatArray:
+    """An empty float array of ``shape``, or InvalidParameterError when it does not fit."""
+    size = math.prod(shape)
+    if size > MAX_SAMPLES * 1000:
+        raise InvalidParameterError(
+            f"{name} asks for a trajectory of {size:.3g} numbers (shape {shape}); at most "
+            f"{MAX_SAMPLES * 1000:.3g}"
+        )
+    return np.empty(shape)
 
 
 def _check_bounded(x: FloatArray, bound: float, k: int) -> None:

@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import check_last_axis
+from adpkit._validation import as_float_array, check_last_axis
+from adpkit.errors import ShapeError
 
 
 class Basis(ABC):
@@ -38,11 +39,11 @@ class Basis(ABC):
 
     def value(self, W: ArrayLike, x: ArrayLike) -> FloatArray:
         """W^T phi(x) for W of shape (L,) -> (...), or (L, p) -> (..., p)."""
-        return self(x) @ np.asarray(W, dtype=float)
+        return self(x) @ self._weights(W, matrix=True)
 
     def value_gradient(self, W: ArrayLike, x: ArrayLike) -> FloatArray:
         """grad_x (W^T phi(x)) = dphi/dx^T W for W of shape (L,), shape (..., n)."""
-        return np.einsum("...li,l->...i", self.jacobian(x), np.asarray(W, dtype=float))
+        return np.einsum("...li,l->...i", self.jacobian(x), self._weights(W, matrix=False))
 
     def casadi(self, x: Any) -> Any:
         """phi(x) as a CasADi SX column (L,) of the SX symbol column ``x`` (n,).
@@ -55,9 +56,17 @@ class Basis(ABC):
         return trace(self._features, x, what=f"{type(self).__name__} features")
 
     def _check(self, x: ArrayLike) -> FloatArray:
-        x = np.asarray(x, dtype=float)
+        x = as_float_array("x", x, finite=False)
         check_last_axis("x", x, self.n_inputs)
         return x
+
+    def _weights(self, W: ArrayLike, matrix: bool) -> FloatArray:
+        """W as (L,) (or (L, p) where ``matrix``), NaN allowed; ShapeError otherwise."""
+        W = as_float_array("W", W, finite=False)
+        if W.ndim not in ((1, 2) if matrix else (1,)) or W.shape[0] != self.n_features:
+            want = f"({self.n_features},)" + (f" or ({self.n_features}, p)" if matrix else "")
+            raise ShapeError(f"W must have shape {want}, got {W.shape}")
+        return W
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(n_inputs={self.n_inputs}, n_features={self.n_features})"

@@ -24,9 +24,14 @@ class GaussianRBFBasis(Basis):
 
     def __init__(self, centers: ArrayLike, widths: ArrayLike | float) -> None:
         C = as_matrix("centers", centers, (None, None))
-        s = np.broadcast_to(as_float_array("widths", widths), (C.shape[0],)).astype(float)
+        s = as_float_array("widths", widths)
+        if s.shape not in ((), (1,), (C.shape[0],)):
+            raise ShapeError(
+                f"widths must be a scalar or have shape ({C.shape[0]},), got {s.shape}"
+            )
+        s = np.broadcast_to(s, (C.shape[0],))
         if np.any(s <= 0):
-            raise InvalidParameterError("widths must be > 0")
+            raise InvalidParameterError(f"widths must be > 0, got {s.tolist()}")
         self.centers = C
         self.widths = np.array(s)
         self.n_inputs = C.shape[1]
@@ -89,6 +94,10 @@ class SigmoidLayerBasis(Basis):
         b = np.zeros(L) if b is None else as_float_array("b", b, ndim=1)
         if b.shape != (L,):
             raise ShapeError(f"b must have shape ({L},), got {b.shape}")
+        if not isinstance(bias_unit, bool | np.bool_):
+            raise InvalidParameterError(
+                f"bias_unit must be a bool, got {bias_unit!r:.60} ({type(bias_unit).__name__})"
+            )
         self.V, self.b, self.activation, self.bias_unit = V, b, activation, bool(bias_unit)
         self.n_inputs = n
         self.n_hidden = L

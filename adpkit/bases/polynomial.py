@@ -9,6 +9,7 @@ of the slides (S0-05): x1^2, x1x2, x2^2, x1^4, x1^3x2, ..., x2^6 for the even 2,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from itertools import combinations_with_replacement
 from typing import Literal
@@ -16,7 +17,7 @@ from typing import Literal
 import numpy as np
 
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_symmetric, check_option
+from adpkit._validation import as_float_array, as_int, as_symmetric, check_option
 from adpkit.bases.base import Basis
 from adpkit.errors import InvalidParameterError, ShapeError
 
@@ -30,6 +31,10 @@ def monomial_exponents(n: int, degree: int) -> list[tuple[int, ...]]:
             e[i] += 1
         out.append(tuple(e))
     return out
+
+
+#: the largest number of monomials a PolynomialBasis may have (a larger one is surely a typo)
+MAX_FEATURES = 100_000
 
 
 class PolynomialBasis(Basis):
@@ -56,12 +61,18 @@ class PolynomialBasis(Basis):
         *,
         exponents: ArrayLike | None = None,
     ) -> None:
-        if int(n_inputs) < 1:
-            raise InvalidParameterError(f"n_inputs must be >= 1, got {n_inputs}")
-        self.n_inputs = int(n_inputs)
+        self.n_inputs = as_int("n_inputs", n_inputs, minimum=1)
+        if self.n_inputs > MAX_FEATURES:
+            raise InvalidParameterError(
+                f"n_inputs must be <= MAX_FEATURES = {MAX_FEATURES}, got {str(self.n_inputs):.40}"
+            )
         if exponents is not None:
-            E = np.asarray(exponents)
-            if E.ndim != 2 or E.shape[1] != self.n_inputs:
+            try:
+                E = np.asarray(exponents)
+            except ValueError as exc:
+                raise ShapeError(f"exponents must be an (L, {self.n_inputs}) integer table, "
+                                 f"got a ragged {type(exponents).__name__}") from exc
+            if E.ndim != 2 or E.shape[0] == 0 or E.shape[1] != self.n_inputs:
                 raise ShapeError(
                     f"exponents must have shape (L, {self.n_inputs}), got {E.shape}"
                 )
@@ -71,10 +82,20 @@ class PolynomialBasis(Basis):
         else:
             if degrees is None:
                 raise InvalidParameterError("give either degrees or exponents")
-            degs = tuple(int(d) for d in degrees)
+            if isinstance(degrees, str | bytes) or not isinstance(degrees, Iterable):
+                raise InvalidParameterError(
+                    f"degrees must be an iterable of integers, got {degrees!r:.60}"
+                )
+            degs = tuple(as_int("degrees entry", d) for d in degrees)
             if not degs or any(d < 0 for d in degs) or len(set(degs)) != len(degs):
                 raise InvalidParameterError(
                     f"degrees must be distinct non-negative integers, got {degrees!r}"
+                )
+            size = sum(math.comb(self.n_inputs + d - 1, d) for d in degs)
+            if size > MAX_FEATURES:
+                raise InvalidParameterError(
+                    f"degrees {degs!r:.60} in {self.n_inputs} variables give more than "
+                    f"MAX_FEATURES = {MAX_FEATURES} monomials"
                 )
             self.degrees = degs
             E = np.array([e for d in degs for e in monomial_exponents(self.n_inputs, d)])
@@ -140,7 +161,7 @@ class QuadraticBasis(PolynomialBasis):
         self, n_inputs: int, order: Literal["lex", "squares_first"] = "lex"
     ) -> None:
         check_option("order", order, ("lex", "squares_first"))
-        n = int(n_inputs)
+        n = as_int("n_inputs", n_inputs, minimum=1)
         pairs = [(i, j) for i in range(n) for j in range(i, n)]
         if order == "squares_first":
             pairs = [(i, i) for i in range(n)] + [(i, j) for (i, j) in pairs if i != j]
@@ -159,8 +180,8 @@ class QuadraticBasis(PolynomialBasis):
 
     def P_from_weights(self, p: ArrayLike) -> FloatArray:
         """Symmetric P with x^T P x = p^T phi(x); inverse of :meth:`weights_from_P`."""
-        p = np.asarray(p, dtype=float)
-        if p.shape[-1] != self.n_features:
+        p = as_float_array("p", p, finite=False)
+        if p.ndim == 0 or p.shape[-1] != self.n_features:
             raise ShapeError(f"p must have shape (..., {self.n_features}), got {p.shape}")
         n = self.n_inputs
         P = np.zeros(p.shape[:-1] + (n, n))

@@ -27,16 +27,21 @@ from scipy.integrate import solve_ivp
 
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import (
+    as_int,
     as_matrix,
-    as_square,
+    as_real,
     as_symmetric,
     check_option,
     check_positive,
     check_psd,
 )
-from adpkit.errors import BackwardEscapeError, InvalidParameterError
+from adpkit.errors import BackwardEscapeError, InaccurateSolutionError, InvalidParameterError
+from adpkit.oracles.riccati import _lq_data
 
 IvpMethod = Literal["DOP853", "RK45", "Radau", "LSODA", "BDF"]
+
+class _WorkBoundExceeded(Exception):
+    """Internal: riccati_de's right-hand side was called more than max_evaluations times."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,6 +122,7 @@ def riccati_de(
     rtol: float = 1e-12,
     atol: float = 1e-12,
     escape_bound: float = 1e10,
+    max_evaluations: int = 20_000,
 ) -> RiccatiDESolution:
     """Integrate the (game) Riccati differential equation backward from P(tf) = S.
 
@@ -131,6 +137,10 @@ def riccati_de(
     n_samples : number of sample times in [t0, tf]
     method, rtol, atol : scipy ``solve_ivp`` settings (tight by default: this is an oracle)
     escape_bound : max |P_ij| beyond which the solution is declared escaped
+    max_evaluations : work bound, in right-hand-side evaluations (about 1700 DOP853 steps at
+        the default). An integration that needs more (a stiff or badly scaled problem, e.g.
+        |A| (tf - t0) >> 1 with an explicit method) raises
+        :class:`~adpkit.errors.InaccurateSolutionError` instead of running for hours.
 
     Returns
     -------
@@ -141,17 +151,15 @@ def riccati_de(
     BackwardEscapeError
         when P(t) escapes to infinity before reaching t0 (only possible for the game).
     """
-    A = as_square("A", A)
+    A, B, Q, R = _lq_data(A, B, Q, R)
     n = A.shape[0]
-    B = as_matrix("B", B, (n, None))
-    Q = as_symmetric("Q", Q, n)
-    R = as_symmetric("R", R, B.shape[1])
-    check_psd("Q", Q, strict=False)
-    check_psd("R", R, strict=True)
     check_option("method", method, ("DOP853", "RK45", "Radau", "LSODA", "BDF"))
-    check_positive("t_final - t0", float(t_final) - float(t0))
-    if int(n_samples) < 2:
-        raise InvalidParameterError(f"n_samples must be >= 2, got {n_samples}")
+    tf, t0 = as_real("t_final", t_final), as_real("t0", t0)
+    check_positive("t_final - t0", tf - t0)
+    n_samples = as_int("n_samples", n_samples, minimum=2)
+    rtol, atol = check_positive("rtol", rtol), check_positive("atol", atol)
+    escape_bound = check_positive("escape_bound", escape_bound)
+    max_evaluations = as_int("max_evaluations", max_evaluations, minimum=1)
     S = np.zeros((n, n)) if terminal_weight is None else as_symmetric("terminal_weight",
                                                                        terminal_weight, n)
     check_psd("terminal_weight", S, strict=False)
@@ -162,10 +170,15 @@ def riccati_de(
     g = None
     if E is not None:
         Em = as_matrix("E", E, (n, None))
-        g = check_positive("gamma", float(gamma))  # type: ignore[arg-type]
+        g = check_positive("gamma", gamma)
         S_u = S_u - (Em @ Em.T) / g**2
 
+    evaluations = [0]
+
     def rhs(t: float, y: FloatArray) -> FloatArray:
+        evaluations[0] += 1
+        if evaluations[0] > max_evaluations:
+            raise _WorkBoundExceeded()
         P = y.reshape(n, n)
         return riccati_de_rhs(P, A, Q, S_u).ravel()
 
@@ -173,12 +186,21 @@ def riccati_de(
         return escape_bound - float(np.max(np.abs(y)))
 
     escaped.terminal = True  # type: ignore[attr-defined]
-    tf, t0 = float(t_final), float(t0)
-    t_eval = np.linspace(tf, t0, int(n_samples))
-    sol = solve_ivp(rhs, (tf, t0), S.ravel(), method=method, t_eval=t_eval, rtol=rtol,
-                    atol=atol, dense_output=True, events=escaped)
+    t_eval = np.linspace(tf, t0, n_samples)
+    try:
+        sol = solve_ivp(rhs, (tf, t0), S.ravel(), method=method, t_eval=t_eval, rtol=rtol,
+                        atol=atol, dense_output=True, events=escaped)
+    except _WorkBoundExceeded:
+        raise InaccurateSolutionError(
+            f"the Riccati DE needed more than max_evaluations = {max_evaluations} "
+            f"right-hand-side evaluations with method {method!r} over [{t0}, {tf}] "
+            f"(max |A| = {np.max(np.abs(A)):.3g}): the problem is stiff or badly scaled; "
+            "use method='Radau', shorten the horizon, rescale the problem or raise "
+            "max_evaluations"
+        ) from None
     if sol.status != 0 or sol.y.shape[1] != len(t_eval):
-        t_stop, y_stop = float(sol.t[-1]), sol.y[:, -1]
+        # with t_eval, sol.t holds only the sample times reached: none when it stopped early
+        t_stop, y_stop = (float(sol.t[-1]), sol.y[:, -1]) if len(sol.t) else (tf, S.ravel())
         if sol.status == 1 and sol.t_events[0].size:  # the escape event fired
             t_stop, y_stop = float(sol.t_events[0][0]), sol.y_events[0][0]
         raise BackwardEscapeError(

@@ -139,7 +139,7 @@ def game_care(
         solution); the message gives the reason and gamma*.
     """
     A, B, E, Q, R = _game_data(A, B, E, Q, R)
-    gamma = check_positive("gamma", float(gamma))
+    gamma = check_positive("gamma", gamma)
     sol, why = _try_solve(A, B, E, Q, R, gamma, tol)
     if sol is None:
         try:

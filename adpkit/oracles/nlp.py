@@ -362,7 +362,7 @@ def solve_ocp_nlp(
     x0 = as_float_array("x0", x0, ndim=1)
     if x0.shape != (n,):
         raise ShapeError(f"x0 must have shape ({n},), got {x0.shape}")
-    tf = check_positive("t_final", float(t_final))
+    tf = check_positive("t_final", t_final)
     N = int(n_intervals)
     if N < 1 or degree < 1 or rk4_substeps < 1:
         raise InvalidParameterError(

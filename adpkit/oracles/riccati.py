@@ -42,7 +42,6 @@ from adpkit.errors import (
     InaccurateSolutionError,
     NotStabilizableError,
     NotStabilizingError,
-    ShapeError,
 )
 
 #: the relative Riccati residual above which an oracle answer is refused (module docstring)
@@ -76,12 +75,7 @@ def _lq_data(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     A = as_square("A", A)
     n = A.shape[0]
-    if n == 0:
-        raise ShapeError("A must be at least 1 x 1 (a system with no states has no Riccati "
-                         "equation)")
     B = as_matrix("B", B, (n, None))
-    if B.shape[1] == 0:
-        raise ShapeError(f"B must have at least one column, got shape {B.shape}")
     Q = as_symmetric("Q", Q, n)
     R = as_symmetric("R", R, B.shape[1])
     check_psd("Q", Q, strict=False)
