@@ -720,3 +720,123 @@ def test_learner_constructors(system: Any, cost: Any, critic: Any, actor: Any) -
     call(adpkit.CTSingleApproximator, system, cost, critic)
     call(adpkit.OnlineTracker, system, cost, critic, actor, actor)
     call(adpkit.NNIdentifier, critic, 2, 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# regression tests: each raw exception or hang the fuzz tests found, now a named AdpkitError
+# ---------------------------------------------------------------------------------------------
+
+from adpkit.errors import (  # noqa: E402 - grouped with the tests that use them
+    InaccurateSolutionError,
+    InvalidParameterError,
+    ShapeError,
+    UnknownOptionError,
+)
+
+
+def test_zero_size_matrices_are_shape_errors_naming_the_argument() -> None:
+    with pytest.raises(ShapeError, match=r"Q must have at least one row .* got shape \(0, 0\)"):
+        TanhSaturatedCost(np.zeros((0, 0)), 1.0, [1.0])
+    with pytest.raises(ShapeError, match=r"B must have at least one row and at least one col"):
+        DiscreteLinearSystem(np.eye(2), np.zeros((2, 0)))
+    with pytest.raises(ShapeError, match="centers"):
+        GaussianRBFBasis(np.zeros((0, 2)), 1.0)
+
+
+@pytest.mark.parametrize(("value", "word"), [
+    (np.array([[1 + 0j, 0], [0, 1]]), "dtype complex128"),  # imaginary part was dropped
+    (np.eye(2, dtype=bool), "dtype bool"),
+    ("1.0", "string"),
+    ([[1.0, 2.0], [3.0]], "ragged"),
+    (np.array([[1.0, {}], [{}, 1.0]], dtype=object), "not real numbers"),
+])
+def test_non_real_arrays_are_refused(value: Any, word: str) -> None:
+    with pytest.raises(ShapeError, match=f"Q must be a real numeric array.*{word}"):
+        QuadraticCost(value, 1.0)
+
+
+def test_polynomial_basis_refuses_ragged_huge_and_non_integer_sizes() -> None:
+    with pytest.raises(ShapeError, match="exponents .* ragged"):
+        PolynomialBasis(2, exponents=[[1.0, 2.0], [3.0]])
+    with pytest.raises(InvalidParameterError, match="n_inputs must be <= MAX_FEATURES"):
+        PolynomialBasis(1e150, (2, 4))
+    with pytest.raises(InvalidParameterError, match="more than MAX_FEATURES"):
+        PolynomialBasis(3, (10**6,))
+    with pytest.raises(InvalidParameterError, match="n_inputs must be an integer, got 2.5"):
+        QuadraticBasis(2.5)
+    with pytest.raises(InvalidParameterError, match="degrees must be an iterable"):
+        PolynomialBasis(2, "24")
+
+
+def test_basis_arguments_are_checked() -> None:
+    with pytest.raises(ShapeError, match=r"widths must be a scalar or have shape \(3,\)"):
+        GaussianRBFBasis(np.zeros((3, 2)), [1.0, 2.0])
+    with pytest.raises(InvalidParameterError, match="bias_unit must be a bool, got 'yes'"):
+        SigmoidLayerBasis(np.ones((2, 3)), bias_unit="yes")
+    with pytest.raises(ShapeError, match=r"W must have shape \(3,\)"):
+        QuadraticBasis(2).value_gradient(np.ones(4), np.ones(2))
+    with pytest.raises(ShapeError, match="x must be a real numeric array"):
+        QuadraticBasis(2)(["a", "b"])
+
+
+def test_options_refuse_an_int_beyond_float_range_and_an_array_for_a_literal() -> None:
+    from adpkit.solvers.finite_horizon import FiniteHorizonOptions
+    from adpkit.solvers.lqr import LQROptions
+
+    with pytest.raises(InvalidParameterError, match="LQROptions.tol must be a finite real"):
+        LQROptions(tol=10**400)
+    with pytest.raises(InvalidParameterError, match="FiniteHorizonOptions.rhs must be one of"):
+        FiniteHorizonOptions(rhs=np.zeros((0, 0)))
+    with pytest.raises(UnknownOptionError, match="unknown method"):
+        discretize(CT_LIN, 0.1, np.zeros((0, 0)))
+
+
+def test_scalar_arguments_that_are_not_real_numbers() -> None:
+    with pytest.raises(InvalidParameterError, match="t_final must be a real number, got None"):
+        adpkit.simulate_ct(CT_LIN, adpkit.linear_policy(K_CT), np.ones(2), None)
+    with pytest.raises(InvalidParameterError, match="t_final must be a real number, got None"):
+        adpkit.CTSingleApproximator(Oscillator(), COST, QuadraticBasis(2)).run(np.ones(2), None)
+    with pytest.raises(InvalidParameterError, match="gamma must be a real number, got 'a'"):
+        oracles.game_care(AC, BC, EC, Q2, R1, "a")
+    with pytest.raises(InvalidParameterError, match="dt must be a real number, got True"):
+        discretize(CT_LIN, True)
+
+
+def test_simulate_arguments_are_checked_before_the_run() -> None:
+    pol = adpkit.linear_policy(K_DT)
+    with pytest.raises(InvalidParameterError, match="n_steps must be an integer, got 2.7"):
+        adpkit.simulate(DT_LIN, pol, np.ones(2), 2.7)
+    with pytest.raises(InvalidParameterError, match="n_steps asks for a trajectory"):
+        adpkit.simulate(DT_LIN, pol, np.ones(2), 1e300)
+    with pytest.raises(InvalidParameterError, match="policy must be a callable"):
+        adpkit.simulate(DT_LIN, "abc", np.ones(2), 3)
+    with pytest.raises(InvalidParameterError, match="cost must have a method stage"):
+        adpkit.simulate(DT_LIN, pol, np.ones(2), 3, cost="c")
+    with pytest.raises(ShapeError, match="the policy must return a real numeric array"):
+        adpkit.simulate(DT_LIN, lambda x, k: "u", np.ones(2), 3)
+    with pytest.raises(InvalidParameterError, match="system must be a ContinuousTimeSystem"):
+        adpkit.simulate_ct(DT_LIN, pol, np.ones(2), 1.0)
+    with pytest.raises(InvalidParameterError, match="n_samples must be <= "):
+        adpkit.simulate_ct(CT_LIN, adpkit.linear_policy(K_CT), np.ones(2), 1.0, n_samples=1e300)
+    with pytest.raises(InvalidParameterError, match="rtol must be finite and > 0"):
+        adpkit.simulate_ct(CT_LIN, adpkit.linear_policy(K_CT), np.ones(2), 1.0, rtol=-1.0)
+
+
+def test_riccati_de_stiff_problem_stops_at_its_work_bound() -> None:
+    # |A| = 1e8 over [0, 1] with the explicit DOP853: was a hang (minutes), now bounded
+    with pytest.raises(InaccurateSolutionError, match="max_evaluations = 20000.*Radau"):
+        oracles.riccati_de(AC * 1e8, BC, Q2, R1, 1.0, n_samples=5)
+    # the implicit method the message names solves it
+    sol = oracles.riccati_de(AC * 1e8, BC, Q2, R1, 1.0, n_samples=5, method="Radau",
+                             rtol=1e-8, atol=1e-14)
+    # P(0) is the stationary solution: |P| ~ 1e-8, so the quadratic term P B R^-1 B^T P is
+    # ~1e-16 of Q and P(0) solves the Lyapunov equation A^T P + P A + Q = 0 (policy K = 0) to
+    # the integration tolerance (rtol 1e-8)
+    P_lyap = oracles.ct_policy_cost(AC * 1e8, BC, Q2, R1, np.zeros((1, 2)))
+    np.testing.assert_allclose(sol.P[0], P_lyap, rtol=1e-6)
+
+
+def test_riccati_de_stopping_before_the_first_sample_is_an_adpkit_error() -> None:
+    # |A| = 1e20: the step underflows at once; sol.t was empty (raw IndexError before)
+    with pytest.raises(AdpkitError, match="t = 1 "):
+        oracles.riccati_de(AC * 1e20, BC, Q2, R1, 1.0, n_samples=5)
