@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
+import os
 import pkgutil
 import signal
 import traceback
@@ -44,13 +45,17 @@ from adpkit.systems.base import ContinuousTimeSystem, DiscreteTimeSystem
 #: seconds one fuzzed call may take before it counts as a hang
 BOUND_S = 5.0
 
+#: ADPKIT_FUZZ_SCALE=k runs k times more examples, randomized (a longer search by hand); the
+#: default run is derandomized, so that it is reproducible and fast
+SCALE = int(os.environ.get("ADPKIT_FUZZ_SCALE", "0"))
 FUZZ = settings(
-    max_examples=25,
+    max_examples=25 * max(SCALE, 1),
     deadline=None,
-    derandomize=True,
+    derandomize=SCALE == 0,
+    database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
 )
-FEW = settings(FUZZ, max_examples=12)
+FEW = settings(FUZZ, max_examples=12 * max(SCALE, 1))
 
 
 class Hang(BaseException):
@@ -605,7 +610,7 @@ FH_MESH = np.array([[x, y] for x in (-1.0, 0.0, 1.0) for y in (-1.0, 0.0, 1.0)])
                  "mesh": FH_MESH, "t_final": 1.0},
                 {"system": st.sampled_from([Oscillator(), CT_LIN, DT_LIN, None]),
                  "cost": st.sampled_from([COST, SAT, None]),
-                 "basis": st.sampled_from([QuadraticBasis(2), QuadraticBasis(3), None]),
+                 "basis": st.sampled_from([QuadraticBasis(2), QuadraticBasis(3)]),
                  "mesh": maybe_bad(FH_MESH, (9, 2)),
                  "t_final": bad_scalars(), "t0": bad_scalars(),
                  "terminal_cost": st.one_of(maybe_bad(Q2, (2, 2)), st.just(None)),
@@ -658,6 +663,31 @@ def test_hinf_policy_iteration_findings(bad: dict[str, Any]) -> None:
     kw = {"system": Oscillator(), "cost": COST, "basis": QuadraticBasis(2), "gamma": 5.0,
           "u0": K_CT, "rng": 0, "n_mesh": 30, "max_outer": 3, "max_inner": 10}
     call(adpkit.hinf_policy_iteration, **dict(kw, **bad))
+
+
+SOLVER_FINDINGS = [
+    pytest.param(lambda: adpkit.solve_finite_horizon(Oscillator(), COST, None, FH_MESH, 1.0),
+                 id="solvers/finite_horizon.py: basis=None AttributeError in _check_problem"),
+    pytest.param(lambda: adpkit.CTSingleApproximator(CT_LIN, COST, None),
+                 id="learners/ct_single_approximator.py: basis=None AttributeError in __init__"),
+    pytest.param(lambda: adpkit.CTSingleApproximator(Oscillator(), COST, QuadraticBasis(2)).run(
+        np.array([0.5, -0.5]), 0.5, n_samples=None),
+        id="learners/ct_single_approximator.py:486 int(n_samples) TypeError for None"),
+    pytest.param(lambda: adpkit.CTSingleApproximator(Oscillator(), COST, QuadraticBasis(2)).run(
+        np.array([0.5, -0.5]), 0.5, n_samples=math.inf),
+        id="learners/ct_single_approximator.py:486 int(n_samples) OverflowError for inf"),
+    pytest.param(lambda: adpkit.hinf_policy_iteration(None, COST, QuadraticBasis(2), 5.0, K_CT,
+                                                      rng=0),
+                 id="solvers/hinf_pi.py:288 system=None AttributeError n_states"),
+]
+
+
+@pytest.mark.xfail(strict=True, raises=pytest.fail.Exception,
+                   reason="a solver or learner uses an argument before validating it (raw "
+                          "exception); fix at merge time in the file the case id names")
+@pytest.mark.parametrize("run", SOLVER_FINDINGS)
+def test_solver_and_learner_findings(run: Callable[[], Any]) -> None:
+    call(run)
 
 
 REG_CRITIC, REG_ACTOR = QuadraticBasis(2), PolynomialBasis(2, (1,))
@@ -717,7 +747,8 @@ def test_identifier(kw: dict[str, Any], options: dict[str, Any]) -> None:
        st.sampled_from([REG_ACTOR, PolynomialBasis(3, (1,)), None]))
 def test_learner_constructors(system: Any, cost: Any, critic: Any, actor: Any) -> None:
     call(adpkit.OnlineRegulator, system, cost, critic, actor)
-    call(adpkit.CTSingleApproximator, system, cost, critic)
+    if critic is not None:  # None: see test_solver_and_learner_findings
+        call(adpkit.CTSingleApproximator, system, cost, critic)
     call(adpkit.OnlineTracker, system, cost, critic, actor, actor)
     call(adpkit.NNIdentifier, critic, 2, 1)
 
@@ -840,3 +871,13 @@ def test_riccati_de_stopping_before_the_first_sample_is_an_adpkit_error() -> Non
     # |A| = 1e20: the step underflows at once; sol.t was empty (raw IndexError before)
     with pytest.raises(AdpkitError, match="t = 1 "):
         oracles.riccati_de(AC * 1e20, BC, Q2, R1, 1.0, n_samples=5)
+
+
+@pytest.mark.parametrize(("A", "B"), [
+    (A2 * 1e300, B2),  # c^2 of the input rescaling overflowed: raw OverflowError
+    (A2 * 1e8, B2 * 1e-300),  # B |A| / |B| overflowed to inf in the PBH test: raw LinAlgError
+])
+def test_dare_and_care_extreme_scales_are_adpkit_errors(A: np.ndarray, B: np.ndarray) -> None:
+    for oracle in (oracles.dare, oracles.care):
+        ok, out = call(oracle, A, B, Q2, R1)
+        assert not ok and isinstance(out, AdpkitError), out

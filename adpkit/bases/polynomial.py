@@ -162,6 +162,11 @@ class QuadraticBasis(PolynomialBasis):
     ) -> None:
         check_option("order", order, ("lex", "squares_first"))
         n = as_int("n_inputs", n_inputs, minimum=1)
+        if n * (n + 1) // 2 > MAX_FEATURES:
+            raise InvalidParameterError(
+                f"QuadraticBasis({str(n):.40}) would have n (n + 1) / 2 > MAX_FEATURES = "
+                f"{MAX_FEATURES} features"
+            )
         pairs = [(i, j) for i in range(n) for j in range(i, n)]
         if order == "squares_first":
             pairs = [(i, i) for i in range(n)] + [(i, j) for (i, j) in pairs if i != j]

@@ -57,7 +57,13 @@ class StateQuadraticCost(ABC):
         return self.state_cost(x) + self.input_cost(u)
 
     def solve_R(self, b: ArrayLike) -> FloatArray:
-        """R^{-1} b for b of shape (..., m), by Cholesky."""
+        """R^{-1} b for b of shape (..., m), by Cholesky.
+
+        NaN or inf in ``b`` (a diverging learner) propagate to the answer instead of raising,
+        so that the caller's divergence check names them.
+        """
         b = np.asarray(b, dtype=float)
         flat = b.reshape(-1, self.n_inputs).T
-        return sla.cho_solve(self._R_chol, flat).T.reshape(b.shape)  # type: ignore[attr-defined]
+        return sla.cho_solve(  # type: ignore[attr-defined]
+            self._R_chol, flat, check_finite=False
+        ).T.reshape(b.shape)

@@ -99,12 +99,18 @@ def _uncontrollable_modes(
     b = float(np.linalg.norm(B, 2))
     if b == 0.0:
         return [complex(lam) for lam in np.linalg.eigvals(A)[select(np.linalg.eigvals(A))]]
-    Bs = B * (a / b)
+    Bs = B / b  # [A - lam I, B |A| / |B|] / |A|, written so that no factor overflows
     bad = []
     ev = np.linalg.eigvals(A)
     for lam in ev[select(ev)]:
-        M = np.hstack([A - lam * np.eye(n), Bs]) / a
-        s = np.linalg.svd(M, compute_uv=False)
+        M = np.hstack([(A - lam * np.eye(n)) / a, Bs])
+        try:
+            s = np.linalg.svd(M, compute_uv=False)
+        except np.linalg.LinAlgError as exc:
+            raise InaccurateSolutionError(
+                f"the PBH test of mode {complex(lam):.6g} failed ({exc}): A is too badly "
+                f"scaled for double precision (|A| = {a:.3g}, |B| = {b:.3g})"
+            ) from exc
         if s[-1] <= tol * max(1.0, s[0]):
             bad.append(complex(lam))
     return bad
@@ -164,13 +170,16 @@ def _solve_checked(
     Inputs: u = c u' with B' = c B, R' = c^2 R, c = max(1, |A|) / |B| (P is unchanged); then the
     weights: Q, R' divided by s = max(|Q|, |R'|) (P scales by s).
     """
-    c = max(1.0, float(np.linalg.norm(A, 2))) / max(float(np.linalg.norm(B, 2)), 1e-300)
-    Bc, Rc = B * c, R * c**2
-    s = max(float(np.max(np.abs(Q))), float(np.max(np.abs(Rc))))
     try:
         with np.errstate(all="ignore"):
+            c = np.float64(max(1.0, float(np.linalg.norm(A, 2)))) / max(
+                float(np.linalg.norm(B, 2)), 1e-300)
+            Bc, Rc = B * c, R * (c * c)
+            s = max(float(np.max(np.abs(Q))), float(np.max(np.abs(Rc))))
+            if not (np.isfinite(s) and np.all(np.isfinite(Bc))):
+                raise ValueError(f"the input scaling c = {c:.3g} overflows")
             P = s * solver(A, Bc, Q / s, Rc / s)
-    except (np.linalg.LinAlgError, ValueError) as exc:
+    except (np.linalg.LinAlgError, ValueError, OverflowError) as exc:
         raise InaccurateSolutionError(
             f"{what}: scipy could not solve this problem ({exc}); it is too badly scaled or "
             "conditioned for double precision (rescale states or time)"
