@@ -223,3 +223,11 @@ def batched_weights(
     if W.shape == shape or W.shape == batch + shape:
         return np.array(np.broadcast_to(W, batch + shape))
     raise ShapeError(f"{name} must have shape {shape} or {batch + shape}, got {W.shape}")
+
+
+def check_instance(name: str, value: Any, types: type | tuple[type, ...]) -> None:
+    """Raise :class:`InvalidParameterError` unless ``value`` is an instance of ``types``."""
+    if not isinstance(value, types):
+        group = types if isinstance(types, tuple) else (types,)
+        want = " or ".join(t.__name__ for t in group)
+        raise InvalidParameterError(f"{name} must be a {want}, got {type(value).__name__}")

@@ -21,7 +21,23 @@ import numpy as np
 
 from adpkit._typing import ArrayLike, FloatArray
 
-__all__ = ["hamiltonian", "optimal_hamiltonian", "saddle_point_disturbance"]
+__all__ = ["check_gamma", "hamiltonian", "optimal_hamiltonian", "saddle_point_disturbance"]
+
+
+def check_gamma(gamma: Any) -> float:
+    """The attenuation level gamma as a float: finite, > 0, with 1/(2 gamma^2) finite (the
+    saddle-point gain), else :class:`~adpkit.errors.InvalidParameterError`."""
+    from adpkit._validation import check_positive
+    from adpkit.errors import InvalidParameterError
+
+    g = check_positive("gamma", gamma)
+    with np.errstate(over="ignore", divide="ignore"):
+        gain = 1.0 / (2.0 * np.float64(g) ** 2)
+    if not np.isfinite(gain):
+        raise InvalidParameterError(
+            f"gamma = {g!r} is too small: the saddle-point gain 1/(2 gamma^2) overflows"
+        )
+    return g
 
 
 def saddle_point_disturbance(k: ArrayLike, dVdx: ArrayLike, gamma: float) -> FloatArray:

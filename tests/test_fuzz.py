@@ -644,9 +644,9 @@ def test_hinf_policy_iteration(kw: dict[str, Any]) -> None:
     call(adpkit.hinf_policy_iteration, **kw)
 
 
-# Found by the fuzz tests above in a solver file this part does not own: each is a raw
-# exception, to be fixed in adpkit/solvers/hinf_pi.py (the fuzz strategy above leaves these
-# inputs out so that it keeps checking everything else).
+# Found by the fuzz tests above in solver and learner files: each was a raw exception (the
+# strategy above leaves these inputs out so that it keeps checking everything else); now each
+# is a named InvalidParameterError, checked here.
 HINF_FINDINGS = [
     pytest.param({"gamma": None}, id="gamma=None: float(gamma) TypeError"),
     pytest.param({"gamma": "abc"}, id="gamma='abc': float(gamma) ValueError"),
@@ -655,39 +655,35 @@ HINF_FINDINGS = [
 ]
 
 
-@pytest.mark.xfail(strict=True, raises=pytest.fail.Exception,
-                   reason="adpkit/solvers/hinf_pi.py: hinf_policy_iteration uses gamma and "
-                          "basis before validating them (raw exception); fix at merge time")
 @pytest.mark.parametrize("bad", HINF_FINDINGS)
 def test_hinf_policy_iteration_findings(bad: dict[str, Any]) -> None:
     kw = {"system": Oscillator(), "cost": COST, "basis": QuadraticBasis(2), "gamma": 5.0,
           "u0": K_CT, "rng": 0, "n_mesh": 30, "max_outer": 3, "max_inner": 10}
-    call(adpkit.hinf_policy_iteration, **dict(kw, **bad))
+    with pytest.raises(InvalidParameterError, match=next(iter(bad))):
+        adpkit.hinf_policy_iteration(**dict(kw, **bad))
 
 
 SOLVER_FINDINGS = [
     pytest.param(lambda: adpkit.solve_finite_horizon(Oscillator(), COST, None, FH_MESH, 1.0),
-                 id="solvers/finite_horizon.py: basis=None AttributeError in _check_problem"),
+                 "basis", id="solve_finite_horizon basis=None (was AttributeError)"),
     pytest.param(lambda: adpkit.CTSingleApproximator(CT_LIN, COST, None),
-                 id="learners/ct_single_approximator.py: basis=None AttributeError in __init__"),
+                 "basis", id="CTSingleApproximator basis=None (was AttributeError)"),
     pytest.param(lambda: adpkit.CTSingleApproximator(Oscillator(), COST, QuadraticBasis(2)).run(
-        np.array([0.5, -0.5]), 0.5, n_samples=None),
-        id="learners/ct_single_approximator.py:486 int(n_samples) TypeError for None"),
+        np.array([0.5, -0.5]), 0.5, n_samples=None), "n_samples",
+        id="CTSingleApproximator.run n_samples=None (was TypeError)"),
     pytest.param(lambda: adpkit.CTSingleApproximator(Oscillator(), COST, QuadraticBasis(2)).run(
-        np.array([0.5, -0.5]), 0.5, n_samples=math.inf),
-        id="learners/ct_single_approximator.py:486 int(n_samples) OverflowError for inf"),
+        np.array([0.5, -0.5]), 0.5, n_samples=math.inf), "n_samples",
+        id="CTSingleApproximator.run n_samples=inf (was OverflowError)"),
     pytest.param(lambda: adpkit.hinf_policy_iteration(None, COST, QuadraticBasis(2), 5.0, K_CT,
                                                       rng=0),
-                 id="solvers/hinf_pi.py:288 system=None AttributeError n_states"),
+                 "system", id="hinf_policy_iteration system=None (was AttributeError)"),
 ]
 
 
-@pytest.mark.xfail(strict=True, raises=pytest.fail.Exception,
-                   reason="a solver or learner uses an argument before validating it (raw "
-                          "exception); fix at merge time in the file the case id names")
-@pytest.mark.parametrize("run", SOLVER_FINDINGS)
-def test_solver_and_learner_findings(run: Callable[[], Any]) -> None:
-    call(run)
+@pytest.mark.parametrize(("run", "names"), SOLVER_FINDINGS)
+def test_solver_and_learner_findings(run: Callable[[], Any], names: str) -> None:
+    with pytest.raises(InvalidParameterError, match=names):
+        run()
 
 
 REG_CRITIC, REG_ACTOR = QuadraticBasis(2), PolynomialBasis(2, (1,))

@@ -64,6 +64,5 @@ class StateQuadraticCost(ABC):
         """
         b = np.asarray(b, dtype=float)
         flat = b.reshape(-1, self.n_inputs).T
-        return sla.cho_solve(  # type: ignore[attr-defined]
-            self._R_chol, flat, check_finite=False
-        ).T.reshape(b.shape)
+        chol = self._R_chol  # type: ignore[attr-defined]
+        return sla.cho_solve(chol, flat, check_finite=False).T.reshape(b.shape)

@@ -64,7 +64,13 @@ import numpy as np
 
 from adpkit._casadi import require_casadi, trace
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, check_last_axis, check_positive
+from adpkit._validation import (
+    as_float_array,
+    as_int,
+    check_instance,
+    check_last_axis,
+    check_positive,
+)
 from adpkit.bases.base import Basis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.costs.saturated import TanhSaturatedCost
@@ -267,10 +273,8 @@ class CTSingleApproximator:
         **option_keywords: Any,
     ) -> None:
         self.options = resolve_options(CTSingleApproximatorOptions, options, option_keywords)
-        if not isinstance(system, ContinuousTimeSystem):
-            raise InvalidParameterError(
-                f"system must be a ContinuousTimeSystem, got {type(system).__name__}"
-            )
+        check_instance("system", system, ContinuousTimeSystem)
+        check_instance("basis", basis, Basis)
         n, m = system.n_states, system.n_inputs
         if not hasattr(cost, "greedy_control"):
             raise InvalidParameterError(
@@ -483,9 +487,7 @@ class CTSingleApproximator:
                 f"the tracker form needs a square invertible g(x) (n = m), got n = {self.n}, "
                 f"m = {self.m}"
             )
-        n_samples = int(n_samples)
-        if n_samples < 2:
-            raise InvalidParameterError(f"n_samples must be >= 2, got {n_samples}")
+        n_samples = as_int("n_samples", n_samples, minimum=2)
         t_probe = 0.8 * T if opt.t_probe is None else opt.t_probe
         n_steps = max(int(np.ceil(T / opt.dt)), 1)
         h = T / n_steps

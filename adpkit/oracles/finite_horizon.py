@@ -170,7 +170,7 @@ def riccati_de(
     g = None
     if E is not None:
         Em = as_matrix("E", E, (n, None))
-        g = check_positive("gamma", gamma)
+        g = check_positive("gamma", gamma)  # type: ignore[arg-type]  # None is refused inside
         S_u = S_u - (Em @ Em.T) / g**2
 
     evaluations = [0]

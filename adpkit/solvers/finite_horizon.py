@@ -115,6 +115,7 @@ from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import (
     as_float_array,
     as_symmetric,
+    check_instance,
     check_last_axis,
     check_positive,
 )
@@ -130,7 +131,12 @@ from adpkit.errors import (
     NotAvailableError,
     ShapeError,
 )
-from adpkit.hamiltonian import hamiltonian, optimal_hamiltonian, saddle_point_disturbance
+from adpkit.hamiltonian import (
+    check_gamma,
+    hamiltonian,
+    optimal_hamiltonian,
+    saddle_point_disturbance,
+)
 from adpkit.mesh import BoxExcursion, box_excursion, halton_points
 from adpkit.options import Options, option, resolve_options
 from adpkit.solution import Solution, Status, finish
@@ -670,14 +676,9 @@ def _check_problem(
     system: Any, cost: Any, basis: Basis, mesh: ArrayLike, t_final: float, t0: float,
     gamma: float | None,
 ) -> tuple[FloatArray, float | None]:
-    if not isinstance(system, ContinuousTimeSystem):
-        raise InvalidParameterError(
-            f"system must be a ContinuousTimeSystem, got {type(system).__name__}"
-        )
-    if not isinstance(cost, QuadraticCost | TanhSaturatedCost):
-        raise InvalidParameterError(
-            f"cost must be a QuadraticCost or TanhSaturatedCost, got {type(cost).__name__}"
-        )
+    check_instance("system", system, ContinuousTimeSystem)
+    check_instance("cost", cost, (QuadraticCost, TanhSaturatedCost))
+    check_instance("basis", basis, Basis)
     if cost.n_states != system.n_states or cost.n_inputs != system.n_inputs:
         raise ShapeError(
             f"cost is for (n, m) = ({cost.n_states}, {cost.n_inputs}) but the system has "
@@ -690,7 +691,7 @@ def _check_problem(
     check_positive("t_final - t0", float(t_final) - float(t0))
     g_ = None
     if gamma is not None:
-        g_ = check_positive("gamma", float(gamma))
+        g_ = check_gamma(gamma)
         if system.n_disturbances < 1:
             raise InvalidParameterError("gamma given but the system has no disturbance input k(x)")
     return X, g_

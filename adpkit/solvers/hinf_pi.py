@@ -59,7 +59,7 @@ import numpy as np
 from adpkit._linalg import as_generator, full_rank_lstsq
 from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array, check_positive
+from adpkit._validation import as_float_array, check_instance
 from adpkit.bases.base import Basis
 from adpkit.bases.polynomial import QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
@@ -71,7 +71,7 @@ from adpkit.errors import (
     NotStabilizingError,
     ShapeError,
 )
-from adpkit.hamiltonian import optimal_hamiltonian, saddle_point_disturbance
+from adpkit.hamiltonian import check_gamma, optimal_hamiltonian, saddle_point_disturbance
 from adpkit.options import Options, option, resolve_options
 from adpkit.solution import Solution, Status, finish, status_of
 from adpkit.solvers.finite_horizon import casadi_greedy_control
@@ -284,7 +284,8 @@ def closed_loop_eigenvalues(system: Any, u: Policy, d: Policy) -> FloatArray:
 
 
 def _check_problem(system: Any, cost: Any, basis: Basis, gamma: float) -> tuple[int, int, int]:
-    check_positive("gamma", float(gamma))
+    check_instance("system", system, ContinuousTimeSystem)
+    check_instance("basis", basis, Basis)
     n, m = int(system.n_states), int(system.n_inputs)
     q = int(getattr(system, "n_disturbances", 0))
     if q < 1:
@@ -368,7 +369,7 @@ def hinf_policy_iteration(
     """
     opt = resolve_options(HinfPIOptions, options, option_keywords)
     gen = as_generator(rng)
-    gamma = float(gamma)
+    gamma = check_gamma(gamma)
     n, m, q = _check_problem(system, cost, basis, gamma)
     L = basis.n_features
     X, X_eval = _mesh_and_eval_states(opt, n, L, gen)
