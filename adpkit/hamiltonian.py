@@ -20,6 +20,8 @@ from typing import Any
 import numpy as np
 
 from adpkit._typing import ArrayLike, FloatArray
+from adpkit._validation import check_positive
+from adpkit.errors import InvalidParameterError
 
 __all__ = ["check_gamma", "hamiltonian", "optimal_hamiltonian", "saddle_point_disturbance"]
 
@@ -27,9 +29,6 @@ __all__ = ["check_gamma", "hamiltonian", "optimal_hamiltonian", "saddle_point_di
 def check_gamma(gamma: Any) -> float:
     """The attenuation level gamma as a float: finite, > 0, with 1/(2 gamma^2) finite (the
     saddle-point gain), else :class:`~adpkit.errors.InvalidParameterError`."""
-    from adpkit._validation import check_positive
-    from adpkit.errors import InvalidParameterError
-
     g = check_positive("gamma", gamma)
     with np.errstate(over="ignore", divide="ignore"):
         gain = 1.0 / (2.0 * np.float64(g) ** 2)

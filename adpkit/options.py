@@ -50,10 +50,9 @@ def option(
     lt: float | None = None,
     allow_inf: bool = False,
     default_factory: Callable[[], Any] | None = None,
-    doc: str = "",
 ) -> Any:
     """A dataclass field with bounds checked by :class:`Options` (``ge``: >=, ``gt``: >, ...)."""
-    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "allow_inf": allow_inf, "doc": doc}
+    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "allow_inf": allow_inf}
     if default_factory is not None:
         return dataclasses.field(default_factory=default_factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)

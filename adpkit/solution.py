@@ -27,6 +27,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TypeVar
 
+from adpkit._casadi import require_casadi
+from adpkit._serialize import load_object, save_object
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit.errors import (
     AdpkitError,
@@ -147,8 +149,6 @@ class Solution:
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write this solution to ``path`` (an ``.npz`` archive), atomically."""
-        from adpkit._serialize import save_object
-
         save_object(self, path)
 
     def to_casadi(self) -> Any:
@@ -157,8 +157,6 @@ class Solution:
         Available where the policy is built from polynomial or quadratic features (or is
         linear); otherwise :class:`~adpkit.errors.NotAvailableError`.
         """
-        from adpkit._casadi import require_casadi
-
         ca = require_casadi()
         n = self._casadi_n_states()
         x = ca.SX.sym("x", n)
@@ -183,6 +181,4 @@ def load(path: str | os.PathLike[str], *, allow: tuple[str, ...] = ()) -> Any:
     name, e.g. ``allow=("myplants",)``); like unpickling, this imports those modules, so load only
     files you trust.
     """
-    from adpkit._serialize import load_object
-
     return load_object(path, allow=allow)

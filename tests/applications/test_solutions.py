@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import pickle
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -43,57 +42,12 @@ from adpkit.errors import (
     NotAvailableError,
     UnknownOptionError,
 )
-from adpkit.systems.base import ContinuousTimeSystem, DiscreteTimeSystem
+from tests.contract.cases_applications import DampedPendulumArm, TurningPointRobot
 
 HERE = (__name__.split(".")[0],)  # this module, for adpkit.load(..., allow=HERE)
 
 
 # ---- plants and references written here ---------------------------------------------------
-@dataclass(frozen=True)
-class PointRobot(DiscreteTimeSystem):
-    """x = (p, th): p_{k+1} = p_k + T nu_k (world-velocity input), th constant; output p."""
-
-    T: float = 0.1
-    n_states: int = 3
-    n_inputs: int = 2
-
-    def f(self, x):
-        return np.array(x, dtype=float)
-
-    def g(self, x):
-        x = np.asarray(x, dtype=float)
-        out = np.zeros(x.shape[:-1] + (3, 2))
-        out[..., 0, 0] = out[..., 1, 1] = self.T
-        return out
-
-    def output(self, x):
-        return np.asarray(x, dtype=float)[..., :2].copy()
-
-    def output_g(self, x):
-        return self.T * np.broadcast_to(np.eye(2), np.shape(x)[:-1] + (2, 2)).copy()
-
-
-@dataclass(frozen=True)
-class OneLinkArm(ContinuousTimeSystem):
-    """m l^2 qdd + m grav l cos q = tau, x = (q, qd)."""
-
-    m: float = 1.0
-    length: float = 1.0
-    grav: float = 9.8
-    n_states: int = 2
-    n_inputs: int = 1
-
-    def f(self, x):
-        x = np.asarray(x, dtype=float)
-        return np.stack([x[..., 1], -self.grav / self.length * np.cos(x[..., 0])], -1)
-
-    def g(self, x):
-        x = np.asarray(x, dtype=float)
-        out = np.zeros(x.shape[:-1] + (2, 1))
-        out[..., 1, 0] = 1.0 / (self.m * self.length**2)
-        return out
-
-
 def slow_sine(t):
     """q_d = 0.5 sin t (one joint) and its two derivatives, each (1,)."""
     return np.array([0.5 * np.sin(t)]), np.array([0.5 * np.cos(t)]), np.array([-0.5 * np.sin(t)])
@@ -186,7 +140,7 @@ def test_engine_rng_and_options_forms():
 
 
 # ---- formation NN controller ----------------------------------------------------------------
-ROBOT = PointRobot()
+ROBOT = TurningPointRobot(w0=0.0)  # the contract cases' robot, its heading fixed
 T_F = 30
 P_D = np.stack([0.01 * np.arange(T_F + 1), 0.005 * np.arange(T_F + 1)], -1)
 X0 = np.array([0.05, -0.04, 0.3])
@@ -240,7 +194,7 @@ def test_formation_rng_forms():
 
 
 # ---- NN robot controller --------------------------------------------------------------------
-ARM = OneLinkArm()
+ARM = DampedPendulumArm(m=1.0, length=1.0, c=0.0)  # m l^2 qdd + m grav l cos q = tau
 
 
 def _robot_run(mode="nn", throw=True, **options):

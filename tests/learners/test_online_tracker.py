@@ -19,25 +19,13 @@ from adpkit.learners.online_tracker import (
     rotating_reference,
 )
 from adpkit.reproductions.paper_factories import dierks2009_tracker
-from adpkit.systems.base import DiscreteTimeSystem
 from adpkit.systems.jagannathan import online_example1
+from tests.contract.cases_online_tracker import DampedPendulumDT as ContractPendulum
 
 
 @dataclass(frozen=True)
-class DampedPendulumDT(DiscreteTimeSystem):
-    """A plant written here: Euler-discretized damped pendulum, fully actuated (g invertible)."""
-
-    n_states: int = 2
-    n_inputs: int = 2
-
-    def f(self, x):
-        x = np.asarray(x, dtype=float)
-        x1, x2 = x[..., 0], x[..., 1]
-        return np.stack([x1 + 0.1 * x2, 0.95 * x2 - 0.1 * np.sin(x1)], axis=-1)
-
-    def g(self, x):
-        x = np.asarray(x, dtype=float)
-        return np.broadcast_to(np.array([[0.5, 0.1], [0.0, 0.4]]), x.shape[:-1] + (2, 2))
+class DampedPendulumDT(ContractPendulum):
+    """The contract cases' Euler-discretized damped pendulum, with a tracked output map."""
 
     def position(self, x):
         """A tracked output map y = h(x) (here all of x)."""
