@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from typing import Any
 
@@ -116,3 +117,104 @@ def weight_history(
         low.grid(alpha=0.3)
     axes[-1, 0].set_xlabel(xlabel)
     return fig
+
+
+# --- figure conventions for publication-quality figures (the reproductions use these) --------
+#: style of an exact or reference curve: dashed black, drawn on top so it stays visible
+REFERENCE_STYLE: dict[str, Any] = {"ls": "--", "color": "k", "lw": 1.1, "zorder": 5}
+
+
+def line_styles(n: int) -> list[dict[str, Any]]:
+    """``n`` distinguishable (colour, line style) pairs: tab10 colours, then the same colours
+    dashed, dotted and dash-dotted, so that up to 40 lines never repeat a style."""
+    plt = pyplot()
+    colors = plt.get_cmap("tab10").colors
+    dashes = ["-", "--", ":", "-."]
+    return [{"color": colors[i % 10], "ls": dashes[(i // 10) % 4]} for i in range(n)]
+
+
+def plot_dt(ax: Any, k: np.ndarray, y: np.ndarray, label: str | None = None,
+            **kwargs: Any) -> Any:
+    """A discrete-time series as markers (up to 80 samples) or as a step line (more), so DT
+    data is never drawn as if it were continuous. Returns the artist."""
+    k = np.asarray(k)
+    y = np.asarray(y)
+    if k.size <= 80:
+        kwargs.setdefault("marker", "o")
+        kwargs.setdefault("ms", 3.5)
+        kwargs.setdefault("ls", "")
+        return ax.plot(k, y, label=label, **kwargs)[0]
+    kwargs.setdefault("lw", 0.9)
+    return ax.step(k, y, where="post", label=label, **kwargs)[0]
+
+
+def match_with_error(
+    x: np.ndarray,
+    values: np.ndarray,
+    references: np.ndarray,
+    labels: Sequence[str],
+    *,
+    xlabel: str,
+    ylabel: str,
+    title: str = "",
+    discrete: bool = False,
+    reference_label: str = "exact",
+) -> Any:
+    """Computed curves (solid, or DT markers/steps when ``discrete``) with their references
+    dashed on top, and below an error panel |value - reference| on a log axis, for matches too
+    close to see (1e-10). ``values``/``references``: (len(x), m) or (len(x),). Returns the
+    Figure."""
+    plt = pyplot()
+    x = np.asarray(x)
+    V = np.asarray(values, float).reshape(len(x), -1)
+    R = np.asarray(references, float).reshape(len(x), -1)
+    fig, (top, low) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True,
+                                   gridspec_kw={"height_ratios": [2.2, 1]})
+    styles = line_styles(V.shape[1])
+    for j in range(V.shape[1]):
+        lab = labels[j] if j < len(labels) else None
+        if discrete:
+            plot_dt(top, x, V[:, j], label=lab, color=styles[j]["color"])
+        else:
+            top.plot(x, V[:, j], label=lab, **styles[j])
+        top.plot(x, R[:, j], **(REFERENCE_STYLE | {"label": reference_label if j == 0 else None}))
+        err = np.abs(V[:, j] - R[:, j])
+        low.semilogy(x, np.maximum(err, 1e-300), color=styles[j]["color"], lw=0.9,
+                     marker="." if discrete else None, ls="" if discrete else "-")
+    top.set(ylabel=ylabel, title=title)
+    top.legend(fontsize=8, ncol=2 if V.shape[1] > 4 else 1)
+    top.grid(alpha=0.3)
+    quantity, bracket, unit = ylabel.partition(" [")
+    low.set(xlabel=xlabel, ylabel=f"|{quantity} - {reference_label}|" + (f" [{unit}" if bracket
+                                                                        else ""))
+    low.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    return fig
+
+
+def unlabelled_axes(fig: Any) -> list[str]:
+    """Descriptions of the visible axes of ``fig`` that draw data but lack an x or y label, or
+    whose label has no unit in square brackets ("t [s]", "k [step]", "x1 [-]" for a
+    dimensionless or unit-free quantity); a shared x axis may carry its label on the bottom
+    panel only. Empty for a good figure."""
+    problems = []
+    axes = [ax for ax in fig.get_axes() if ax.get_visible() and ax.axison]
+    for i, ax in enumerate(axes):
+        if not (ax.lines or ax.collections or ax.images or ax.patches):
+            continue
+        if getattr(ax, "_colorbar", None) is not None or ax.get_label() == "<colorbar>":
+            continue
+        name = ax.get_title() or f"axes {i}"
+        ylabel = ax.get_ylabel().strip()
+        shared = [o for o in ax.get_shared_x_axes().get_siblings(ax) if o is not ax]
+        xlabel = ax.get_xlabel().strip() or next(
+            (o.get_xlabel().strip() for o in shared if o.get_xlabel().strip()), "")
+        for which, label in (("x", xlabel), ("y", ylabel)):
+            if not label:
+                problems.append(f"{name}: no {which} label")
+            elif not _UNIT.search(label):
+                problems.append(f"{name}: {which} label {label!r} has no [unit]")
+    return problems
+
+
+_UNIT = re.compile(r"\[[^\]]+\]")

@@ -28,7 +28,7 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from adpkit.errors import RunFolderBusyError, RunFolderError
-from adpkit.reproductions.base import Check, Experiment, Result
+from adpkit.reproductions.base import Check, CheckStatus, Experiment, Result
 
 #: keys every metrics.json written by adpkit has
 PAYLOAD_KEYS = ("experiment", "seed", "metrics", "checks", "passed", "notes", "seconds")
@@ -45,17 +45,30 @@ _HELD_LOCKS: dict[str, int] = {}
 
 @dataclass(frozen=True)
 class CheckOutcome:
+    """A check's verdict. ``status`` is ``"pass"``, ``"fail"`` or ``"skipped"`` (``reason``
+    says why it did not run); ``passed`` is True only for ``"pass"``. A ``pass_rate`` check
+    judged over seeds has ``value`` = the fraction of ``seeds`` on which it held, ``reference``
+    = the required fraction, and the metric's value on each seed in ``seed_values``."""
+
     metric: str
     value: float
     reference: float
     tolerance: str
     passed: bool
     source: str
+    status: CheckStatus = "pass"
+    basis: str = ""
+    reason: str = ""
+    pass_rate: float | None = None
+    seeds: tuple[int, ...] = ()
+    seed_values: tuple[float, ...] = ()
+    seed_passed: tuple[bool, ...] = ()
 
 
 @dataclass(frozen=True)
 class RunRecord:
-    """An experiment run and where it was written."""
+    """An experiment run and where it was written. ``passed``: no check failed (skipped
+    checks do not fail a run; they are listed as skipped)."""
 
     name: str
     config: Any
@@ -64,28 +77,69 @@ class RunRecord:
     checks: list[CheckOutcome]
     seconds: float
     folder: Path | None
+    about: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def passed(self) -> bool:
-        return all(c.passed for c in self.checks)
+        return all(c.status != "fail" for c in self.checks)
+
+    @property
+    def n_failed(self) -> int:
+        return sum(c.status == "fail" for c in self.checks)
+
+    @property
+    def n_skipped(self) -> int:
+        return sum(c.status == "skipped" for c in self.checks)
 
 
-def evaluate_checks(checks: list[Check], metrics: dict[str, float]) -> list[CheckOutcome]:
-    """Compare each check with its metric (a missing metric fails)."""
+#: metrics of the other seeds of a run: [(seed, metrics), ...]; {} for a seed that raised
+SeedMetrics = list[tuple[int, dict[str, float]]]
+
+
+def evaluate_checks(
+    checks: list[Check],
+    metrics: dict[str, float],
+    *,
+    seed: int = 0,
+    other_seeds: SeedMetrics | None = None,
+) -> list[CheckOutcome]:
+    """Compare each check with its metric (a missing metric fails; a check with ``skip`` is
+    skipped). A ``pass_rate`` check is judged over ``seed`` and ``other_seeds``."""
     out = []
+    runs = [(seed, metrics)] + list(other_seeds or [])
     for c in checks:
         value = float(metrics.get(c.metric, float("nan")))
-        out.append(
-            CheckOutcome(
-                c.metric,
-                value,
-                float(c.reference),
-                c.describe_tolerance(),
-                c.passed(value),
-                c.source,
-            )
-        )
+        if c.skip:
+            out.append(CheckOutcome(c.metric, float("nan"), float("nan"), "not run", False,
+                                    c.source, "skipped", c.basis, c.skip))
+            continue
+        if c.pass_rate is None:
+            ok = c.passed(value)
+            out.append(CheckOutcome(c.metric, value, float(c.reference), c.describe_tolerance(),
+                                    ok, c.source, "pass" if ok else "fail", c.basis))
+            continue
+        values = tuple(float(m.get(c.metric, float("nan"))) for _, m in runs)
+        oks = tuple(c.passed(v) for v in values)
+        rate = sum(oks) / len(oks)
+        ok = rate >= c.pass_rate - 1e-12
+        tol = (f"holds on ≥ {100 * c.pass_rate:g} % of {len(runs)} seeds "
+               f"(per seed: {c.reference:.6g} {c.describe_tolerance()})")
+        out.append(CheckOutcome(
+            c.metric, rate, float(c.pass_rate), tol, ok, c.source, "pass" if ok else "fail",
+            c.basis, pass_rate=c.pass_rate, seeds=tuple(s for s, _ in runs),
+            seed_values=values, seed_passed=oks,
+        ))
     return out
+
+
+def about(experiment: Experiment) -> dict[str, Any]:
+    """The experiment's description for metrics.json and report.html."""
+    return {
+        "description": experiment.description,
+        "source": experiment.source,
+        "published": [dataclasses.asdict(p) for p in experiment.published],
+        "gaps": [dataclasses.asdict(g) for g in experiment.gaps],
+    }
 
 
 def run_experiment(
@@ -98,13 +152,16 @@ def run_experiment(
     *,
     force: bool = False,
     meta: dict[str, Any] | None = None,
+    other_seeds: Callable[[], SeedMetrics] | None = None,
 ) -> RunRecord:
     """Run ``experiment`` with ``config`` and ``np.random.default_rng(seed)``.
 
     The run folder is ``out/<experiment name>`` (or ``folder`` when given); nothing is written
     when both are None. Before anything is computed the folder is locked and checked: a
     complete run there is refused unless ``force`` (module docstring). ``meta`` is stored in
-    metrics.json (sweeps record their point there).
+    metrics.json (sweeps record their point there). ``other_seeds`` is called after the run
+    (the folder still claimed) for the metrics of the other seeds the ``pass_rate`` checks are
+    judged over; without it they are judged on this seed alone.
     """
     target = Path(folder) if folder is not None else None
     if target is None and out is not None:
@@ -115,17 +172,51 @@ def run_experiment(
         t0 = time.perf_counter()
         result = experiment.run(config, np.random.default_rng(seed))
         seconds = time.perf_counter() - t0
-        checks = evaluate_checks(experiment.checks(config), result.metrics)
+        check_list = experiment.checks(config)
+        seeds = other_seeds() if (other_seeds is not None
+                                  and any(c.pass_rate is not None for c in check_list)) else []
+        checks = evaluate_checks(check_list, result.metrics, seed=seed, other_seeds=seeds)
+        info = about(experiment)
         written = None
         if target is not None:
             figs = (
                 dict(experiment.plot(result)) if (figures and experiment.plot is not None) else {}
             )
+            if figures and any(len(c.seeds) > 1 for c in checks):
+                figs["pass_rates"] = pass_rate_figure(experiment.name, checks)
             written = write_run_folder(
                 target, experiment.name, config, seed, result, checks, figs, seconds,
-                force=force, meta=meta,
+                force=force, meta=meta, about=info,
             )
-    return RunRecord(experiment.name, config, seed, result, checks, seconds, written)
+    return RunRecord(experiment.name, config, seed, result, checks, seconds, written, info)
+
+
+def pass_rate_figure(name: str, checks: list[CheckOutcome]) -> Any:
+    """Strip plot of each pass-rate check's metric over its seeds: one panel per check, a
+    point per seed (filled: passed, open: failed), the per-seed limits dashed."""
+    from adpkit.plots import pyplot
+
+    plt = pyplot()
+    rated = [c for c in checks if len(c.seeds) > 1]
+    fig, axes = plt.subplots(1, len(rated), figsize=(3.2 * len(rated) + 0.8, 3.6),
+                             squeeze=False)
+    for ax, c in zip(axes[0], rated, strict=True):
+        v = np.asarray(c.seed_values, float)
+        ok = np.asarray(c.seed_passed, bool)
+        jitter = 0.08 * np.sin(np.arange(v.size) * 2.399)  # deterministic spread
+        ax.plot(jitter[ok], v[ok], "o", color="tab:blue", ms=5, label="passed")
+        ax.plot(jitter[~ok], v[~ok], "o", mfc="none", color="tab:red", ms=6, label="failed")
+        ax.boxplot(v[np.isfinite(v)], positions=[0.4], widths=0.2)
+        ax.set_xlim(-0.4, 0.7)
+        ax.set_xticks([])
+        ax.set_xlabel(f"seeds {min(c.seeds)}-{max(c.seeds)} [{len(v)} runs]")
+        ax.set_ylabel(f"{c.metric} [units of metrics.json]")
+        ax.set_title(f"{100 * c.value:.0f} % pass (need {100 * c.reference:.0f} %)", fontsize=9)
+        ax.legend(fontsize=7, loc="best")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{name}: pass rates over seeds", fontsize=10)
+    fig.tight_layout()
+    return fig
 
 
 @contextlib.contextmanager
@@ -218,7 +309,10 @@ def metrics_payload(record: RunRecord) -> dict[str, Any]:
         "metrics": _jsonable(record.result.metrics),
         "checks": [_jsonable(c) for c in record.checks],
         "passed": record.passed,
+        "n_failed": record.n_failed,
+        "n_skipped": record.n_skipped,
         "notes": list(record.result.notes),
+        "about": _jsonable(record.about),
         "seconds": round(record.seconds, 3),
     }
 
@@ -235,6 +329,7 @@ def write_run_folder(
     *,
     force: bool = False,
     meta: dict[str, Any] | None = None,
+    about: dict[str, Any] | None = None,
 ) -> Path:
     """Write the run folder in a temporary sibling, then move it into ``target``.
 
@@ -255,11 +350,12 @@ def write_run_folder(
                 allow_pickle=True,
                 **{k: np.asarray(v) for k, v in result.arrays.items()},
             )
-            for fig_name, fig in figures.items():
-                fig.savefig(tmp / f"{fig_name}.png", dpi=110, bbox_inches="tight")
+            for fig_name, fig in figures.items():  # PNG for the report, SVG for papers
+                fig.savefig(tmp / f"{fig_name}.png", dpi=150, bbox_inches="tight")
+                fig.savefig(tmp / f"{fig_name}.svg", bbox_inches="tight")
                 _close(fig)
             files = sorted(p.name for p in tmp.iterdir()) + ["metrics.json"]
-            record = RunRecord(name, config, seed, result, checks, seconds, target)
+            record = RunRecord(name, config, seed, result, checks, seconds, target, about or {})
             payload = metrics_payload(record) | {"files": files, "complete": True}
             if meta:
                 payload["meta"] = _jsonable(meta)

@@ -21,9 +21,18 @@ from typing import Any, Literal
 import numpy as np
 
 from adpkit._validation import check_option
-from adpkit.errors import UnknownOptionError
+from adpkit.errors import InvalidParameterError, UnknownOptionError
 
 CheckMode = Literal["abs", "rel", "le", "ge", "true"]
+#: why a check's tolerance is what it is (never "the value measured"):
+#: ``precision`` the source's printed precision; ``theory`` a theory bound or closed form;
+#: ``oracle`` the oracle's own error (DARE/CARE, a tight Riccati ODE, an NLP's tolerance);
+#: ``pass_rate`` a pass rate over seeds (the check carries ``pass_rate``); ``baseline`` no worse
+#: than the strongest fair baseline computed in the same run (enrichment alone, a known-model
+#: LQ tracker, the DARE critic); ``arithmetic`` arithmetic on printed constants (no reproduction)
+Basis = Literal["precision", "theory", "oracle", "pass_rate", "baseline", "arithmetic"]
+BASES: tuple[str, ...] = ("precision", "theory", "oracle", "pass_rate", "baseline", "arithmetic")
+CheckStatus = Literal["pass", "fail", "skipped"]
 
 
 @dataclass(frozen=True)
@@ -33,7 +42,12 @@ class Check:
     ``mode``: ``"abs"`` |value - reference| <= tolerance; ``"rel"`` the same relative to
     |reference|; ``"le"`` value <= reference (+ tolerance); ``"ge"`` value >= reference
     (- tolerance); ``"true"`` value is truthy. ``source`` says where reference and tolerance
-    come from (a spec tier id, a closed form, ...).
+    come from, ``basis`` which kind of reason that is (:data:`BASES`).
+
+    ``pass_rate``: the check is judged over seeds; it must hold on at least this fraction of
+    the experiment's seeds (``Experiment.pass_rate_seeds``; ``basis`` is then ``"pass_rate"``).
+    ``skip``: the check cannot run (a missing oracle); it is reported as ``skipped`` with this
+    reason, never dropped. Build one with :meth:`skipped`.
     """
 
     metric: str
@@ -41,9 +55,43 @@ class Check:
     tolerance: float = 0.0
     mode: CheckMode = "abs"
     source: str = ""
+    basis: Basis | Literal[""] = ""
+    pass_rate: float | None = None
+    skip: str = ""
 
     def __post_init__(self) -> None:
         check_option("mode", self.mode, ("abs", "rel", "le", "ge", "true"))
+        if self.basis:
+            check_option("basis", self.basis, BASES)
+        if self.pass_rate is not None:
+            r = float(self.pass_rate)
+            if not 0.0 < r <= 1.0:
+                raise InvalidParameterError(f"pass_rate must be in (0, 1], got {r!r}")
+            if self.basis not in ("", "pass_rate"):
+                raise InvalidParameterError(
+                    f"check {self.metric!r}: a pass_rate check has basis 'pass_rate', "
+                    f"not {self.basis!r}"
+                )
+            object.__setattr__(self, "basis", "pass_rate")
+        elif self.basis == "pass_rate":
+            raise InvalidParameterError(
+                f"check {self.metric!r}: basis 'pass_rate' needs pass_rate= (the fraction of "
+                "seeds on which the check must hold)"
+            )
+
+    @classmethod
+    def skipped(cls, metric: str, reason: str, *, source: str = "",
+                basis: Basis | Literal[""] = "") -> Check:
+        """A check that cannot run here (``reason``: what is missing and how to get it)."""
+        if not reason:
+            raise InvalidParameterError("a skipped check needs its reason")
+        return cls(metric, float("nan"), mode="true", source=source, basis=basis, skip=reason)
+
+    def status(self, value: float) -> CheckStatus:
+        """``"skipped"`` for a check that cannot run, else ``"pass"`` or ``"fail"``."""
+        if self.skip:
+            return "skipped"
+        return "pass" if self.passed(value) else "fail"
 
     def passed(self, value: float) -> bool:
         v = float(value)
@@ -61,6 +109,8 @@ class Check:
         return bool(v)
 
     def describe_tolerance(self) -> str:
+        if self.skip:
+            return "not run"
         return {
             "abs": f"±{self.tolerance:g}",
             "rel": f"±{self.tolerance:g} rel",
@@ -68,6 +118,30 @@ class Check:
             "ge": f"≥ ref - {self.tolerance:g}",
             "true": "true",
         }[self.mode]
+
+
+@dataclass(frozen=True)
+class Published:
+    """A number the seeds report, beside the metric adpkit computes for it (for the report).
+
+    ``quantity`` what it is ("P11 of the DT Riccati solution"); ``value`` as the source prints
+    it ("1.618"); ``where`` slide, figure or table; ``metric`` the key of ``Result.metrics``
+    holding adpkit's value ("" when adpkit has no counterpart: say why in the notes).
+    """
+
+    quantity: str
+    value: str
+    where: str = ""
+    metric: str = ""
+
+
+@dataclass(frozen=True)
+class Gap:
+    """A metric that measures the distance to the exact optimum, and which optimum that is
+    ("DARE (scipy.linalg.solve_discrete_are)", "direct NLP (CasADi/IPOPT)")."""
+
+    metric: str
+    optimum: str
 
 
 @dataclass
@@ -97,6 +171,18 @@ class Experiment:
     plot: Callable[[Result], Mapping[str, Any]] | None = None
     checks: Callable[[Any], list[Check]] = lambda config: []
     quick: Mapping[str, Any] = field(default_factory=dict)
+    #: the paper, slide or figure reproduced (shown at the top of the experiment in report.html)
+    source: str = ""
+    #: numbers the seeds report and the metrics adpkit computes for them
+    published: tuple[Published, ...] = ()
+    #: metrics that measure the distance to an exact optimum
+    gaps: tuple[Gap, ...] = ()
+    #: (quick, full) number of seeds over which ``pass_rate`` checks are judged
+    pass_rate_seeds: tuple[int, int] = (3, 30)
+
+    def n_seeds(self, quick: bool) -> int:
+        """How many seeds the ``pass_rate`` checks of a quick/full run are judged over."""
+        return int(self.pass_rate_seeds[0 if quick else 1])
 
     def make_config(self, quick: bool = False, overrides: Mapping[str, str] | None = None) -> Any:
         """Config with the quick-mode values (if ``quick``) and ``--set`` overrides applied."""
