@@ -20,7 +20,8 @@ $(VENV)/.test-installed: $(BIN)/python pyproject.toml Makefile
 
 demo: $(VENV)/.demo-installed
 	OPENBLAS_NUM_THREADS=1 $(BIN)/adpkit reproduce --quick --force --out $(OUT)
-	@echo "Results: $(abspath $(OUT))/  (report: $(abspath $(OUT))/summary.md)"
+	@echo "Results: $(abspath $(OUT))/"
+	@echo "Report:  $(abspath $(OUT))/report.html  (summary: $(abspath $(OUT))/summary.md)"
 
 test: $(VENV)/.test-installed
 	OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q

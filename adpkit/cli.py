@@ -39,48 +39,66 @@ def _print_checks(record) -> None:  # type: ignore[no-untyped-def]
     for n in record.result.notes:
         print(f"  note: {n}")
     for c in record.checks:
-        status = "pass" if c.passed else "FAIL"
-        print(
-            f"  {status}  {c.metric} = {c.value:.6g}  (reference {c.reference:.6g} {c.tolerance})"
-        )
+        if c.status == "skipped":
+            print(f"  SKIPPED  {c.metric}: not run: {c.reason}")
+        elif c.pass_rate is not None:
+            print(f"  {c.status.upper() if c.status == 'fail' else c.status}  {c.metric}: "
+                  f"holds on {100 * c.value:.0f} % of {len(c.seeds)} seeds ({c.tolerance})")
+        else:
+            status = "pass" if c.passed else "FAIL"
+            print(f"  {status}  {c.metric} = {c.value:.6g}  "
+                  f"(reference {c.reference:.6g} {c.tolerance})")
+
+
+def _verdict(record) -> str:  # type: ignore[no-untyped-def]
+    text = "all checks pass" if record.passed else f"{record.n_failed} CHECK(S) FAIL"
+    if record.n_skipped:
+        text += f", {record.n_skipped} SKIPPED"
+    return text
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from adpkit.reproductions import get_experiment
-    from adpkit.reproductions._runner import metrics_payload, run_experiment
+    from adpkit.reproductions._runner import metrics_payload
+    from adpkit.sweep import run_with_seeds
 
     exp = get_experiment(args.name)
-    config = exp.make_config(quick=args.quick, overrides=_parse_sets(args.set))
+    overrides = _parse_sets(args.set)
+    exp.make_config(quick=args.quick, overrides=overrides)  # bad --set fails before any work
     out = None if args.no_write else Path(args.out)
     if not args.json:
         print(f"running {exp.name}{' (quick)' if args.quick else ''} ...", file=sys.stderr)
-    record = run_experiment(exp, config, seed=args.seed, out=out, figures=not args.no_plots,
-                            force=args.force)
+    record = run_with_seeds(exp.name, quick=args.quick, out=out, overrides=overrides,
+                            seed=args.seed, force=args.force, engine=args.engine,
+                            workers=args.workers, figures=not args.no_plots,
+                            log=None if args.json else _log)
     if args.json:
         print(json.dumps(metrics_payload(record)))
     else:
-        print(
-            f"{exp.name}: {'all checks pass' if record.passed else 'SOME CHECKS FAIL'} "
-            f"({record.seconds:.1f}s)"
-        )
+        print(f"{exp.name}: {_verdict(record)} ({record.seconds:.1f}s)")
         _print_checks(record)
         for k, v in record.result.metrics.items():
             print(f"  {k} = {v}")
         if record.folder is not None:
             print(f"results written to {record.folder}")
-    return 0 if record.passed or not args.strict else 1
+    return 0 if record.passed or args.allow_failures else 1
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from adpkit.report import write_report
     from adpkit.reproductions import registry
     from adpkit.reproductions._runner import (
         RunRecord,
         is_complete_run,
         metrics_payload,
-        run_experiment,
         summary_markdown,
         write_text_atomic,
     )
+    from adpkit.sweep import run_with_seeds
 
     reg = registry()
     names = args.only or list(reg)
@@ -88,6 +106,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         if n not in reg:
             print(f"error: unknown experiment {n!r}; registered: {', '.join(reg)}", file=sys.stderr)
             return 2
+    overrides = _parse_sets(args.set)
+    if overrides and len(names) != 1:
+        print("error: --set applies to one experiment: name it with --only NAME",
+              file=sys.stderr)
+        return 2
+    for n in names:
+        reg[n].make_config(quick=args.quick, overrides=overrides)  # bad --set: before any work
     out = Path(args.out)
     existing = [n for n in names if is_complete_run(out / n)]
     if existing and not args.force:
@@ -103,18 +128,21 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     failures: dict[str, str] = {}
 
     def write_summary(pending: list[str]) -> None:
-        payloads = [metrics_payload(r) for r in records]
+        # the run folders' own metrics.json (with their file lists), as `adpkit report` reads
+        payloads = [json.loads((r.folder / "metrics.json").read_text()) if r.folder
+                    else metrics_payload(r) for r in records]
         write_text_atomic(summary, summary_markdown(payloads, failures, pending=pending))
+        write_report(out, payloads, failures, pending=pending)
 
     write_summary(names)  # until the last experiment ends, the summary says INCOMPLETE
     t_all = time.perf_counter()
     for i, name in enumerate(names, 1):
-        exp = reg[name]
         print(f"[{i}/{len(names)}] {name} ...", file=sys.stderr, flush=True)
         try:
-            config = exp.make_config(quick=args.quick)
-            rec = run_experiment(exp, config, seed=args.seed, out=out, figures=not args.no_plots,
-                                 force=args.force)
+            rec = run_with_seeds(name, quick=args.quick, out=out, seed=args.seed,
+                                 overrides=overrides,
+                                 force=args.force, engine=args.engine, workers=args.workers,
+                                 figures=not args.no_plots, log=_log)
         except Exception as exc:  # one failing experiment must not lose the others' results
             failures[name] = f"{type(exc).__name__}: {exc}".replace("|", "/").replace("\n", " ")
             print(f"[{i}/{len(names)}] {name} FAILED: {failures[name]}", file=sys.stderr)
@@ -122,17 +150,19 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
                 traceback.print_exc()
         else:
             records.append(rec)
-            status = "pass" if rec.passed else "FAIL"
-            print(f"[{i}/{len(names)}] {name} {status} ({rec.seconds:.1f}s)", file=sys.stderr,
-                  flush=True)
+            print(f"[{i}/{len(names)}] {name}: {_verdict(rec)} ({rec.seconds:.1f}s)",
+                  file=sys.stderr, flush=True)
         write_summary(names[i:])
     n_fail = sum(not r.passed for r in records) + len(failures)
+    n_skip = sum(r.n_skipped for r in records)
     print(
         f"{len(records) + len(failures)} experiments in {time.perf_counter() - t_all:.1f}s, "
-        f"{n_fail} with failing checks or errors"
+        f"{n_fail} with failing checks or errors, {n_skip} checks skipped"
     )
-    print(f"results: {out.resolve()}/<experiment>/  report: {summary.resolve()}")
-    return 1 if (args.strict and n_fail) else 0
+    print(f"results: {out.resolve()}/<experiment>/")
+    print(f"summary: {summary.resolve()}")
+    print(f"report:  {(out / 'report.html').resolve()}")
+    return 1 if (n_fail and not args.allow_failures) else 0
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -156,6 +186,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
+    from adpkit.report import write_report
     from adpkit.reproductions._runner import scan_runs, summary_markdown, write_text_atomic
 
     out = Path(args.out)
@@ -167,12 +198,24 @@ def _cmd_report(args: argparse.Namespace) -> int:
         return 2
     summary = out / "summary.md"
     write_text_atomic(summary, summary_markdown(payloads, {}, problems=problems))
-    print(f"{len(payloads)} runs; report: {summary.resolve()}")
+    report = write_report(out, payloads, {}, problems=problems)
+    print(f"{len(payloads)} runs; summary: {summary.resolve()}  report: {report.resolve()}")
     if problems:
         print(f"{len(problems)} run folder(s) left out as corrupt or incomplete: "
               f"{', '.join(problems)}", file=sys.stderr)
         return 1
     return 0
+
+
+def _exit_code_options(s: argparse.ArgumentParser) -> None:
+    s.add_argument("--allow-failures", action="store_true",
+                   help="exit 0 even when a check fails (the default exits 1)")
+    # strict is the default; --strict is still accepted for old scripts
+    s.add_argument("--strict", action="store_true", help=argparse.SUPPRESS)
+    s.add_argument("--engine", default="serial", choices=["serial", "processes", "dask"],
+                   help="how the extra seeds of pass-rate checks run")
+    s.add_argument("--workers", type=int, default=2,
+                   help="workers for --engine processes/dask")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -197,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     s.add_argument("--no-write", action="store_true", help="do not write a run folder")
     s.add_argument("--no-plots", action="store_true", help="skip the figures")
-    s.add_argument("--strict", action="store_true", help="exit 1 when a check fails")
+    _exit_code_options(s)
     s.add_argument("--force", action="store_true",
                    help="replace an existing complete run (only the files it wrote)")
     s.set_defaults(func=_cmd_run)
@@ -207,8 +250,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", default="results")
     s.add_argument("--only", nargs="+", metavar="NAME", help="run only these experiments")
+    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field of the one experiment named by --only")
     s.add_argument("--no-plots", action="store_true")
-    s.add_argument("--strict", action="store_true", help="exit 1 when a check fails")
+    _exit_code_options(s)
     s.add_argument("--verbose", action="store_true", help="print tracebacks of failures")
     s.add_argument("--force", action="store_true",
                    help="replace existing complete runs (only the files they wrote)")

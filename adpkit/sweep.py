@@ -3,7 +3,8 @@
 A sweep is the Cartesian product of ``--grid key=v1,v2,...`` values and seeds. Values are parsed
 by the Config field's type and de-duplicated (0.1, 0.10 and 1e-1 are one point, labelled by its
 canonical JSON text); seeds are validated and de-duplicated. Each point is written as its own
-complete run folder ``OUT/<experiment>/sweep/<key=value,...,seed=N>/`` by the atomic writer of
+complete run folder ``OUT/<experiment>/sweep/<key=value,...,seed=N>/`` (``sweep-quick`` for a
+``--quick`` sweep, so quick points never stand in for full ones) by the atomic writer of
 :mod:`adpkit.reproductions._runner`, which also records the point in its metrics.json.
 
 - **Claims.** A point is claimed (the run folder's lock) before it runs and for as long as it
@@ -51,6 +52,8 @@ from adpkit.errors import (
 )
 from adpkit.reproductions import get_experiment
 from adpkit.reproductions._runner import (
+    RunRecord,
+    SeedMetrics,
     claim_run_folder,
     is_complete_run,
     run_experiment,
@@ -137,14 +140,21 @@ def _die_with_parent() -> None:
         os._exit(1)
 
 
-def _run_point(name: str, quick: bool, point: SweepPoint, folder: str, plots: bool) -> str:
+def store_name(quick: bool) -> str:
+    """The folder below ``OUT/<experiment>/`` that holds a sweep's points."""
+    return "sweep-quick" if quick else "sweep"
+
+
+def _run_point(name: str, quick: bool, point: SweepPoint, folder: str, plots: bool,
+               rerun: bool = False) -> str:
     """Claim, run and write one point in any process: "ok", "complete" (finished meanwhile),
-    "elsewhere" (another process holds it) or "error: <type>: <message>"."""
+    "elsewhere" (another process holds it) or "error: <type>: <message>". ``rerun``: replace
+    a complete point (``--force``) instead of keeping it."""
     exp = get_experiment(name)
     errors = Path(folder).parent / "errors"
     try:
         with claim_run_folder(folder, force=True):  # force: a finished point is skipped below
-            if is_complete_run(folder):
+            if is_complete_run(folder) and not rerun:
                 return "complete"
             config = exp.make_config(quick=quick, overrides=dict(point.overrides))
             meta = {"sweep_point": {"overrides": dict(point.overrides), "seed": point.seed}}
@@ -177,11 +187,13 @@ def run_sweep(
     scheduler: str | None = None,
     plots: bool = False,
     log: Any = None,
+    force: bool = False,
 ) -> SweepTable:
     """Run (or resume) a sweep of experiment ``name``; returns its :class:`SweepTable`.
 
-    Points whose folder is already complete are skipped, never rerun. Invalid grid keys or
-    values, seeds and worker counts are refused before anything runs.
+    Points whose folder is already complete are skipped, never rerun, unless ``force`` (then
+    every point is run again and replaces its folder). Invalid grid keys or values, seeds and
+    worker counts are refused before anything runs.
     """
     check_option("engine", engine, ENGINES)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -191,8 +203,8 @@ def run_sweep(
     points = sweep_points(canonical_grid(name, grid), seed_list)
     for p in points:  # validate every override up front
         exp.make_config(quick=quick, overrides=dict(p.overrides))
-    root = Path(out) / name / "sweep"
-    todo = [p for p in points if not is_complete_run(root / p.label)]
+    root = Path(out) / name / store_name(quick)
+    todo = [p for p in points if force or not is_complete_run(root / p.label)]
     say = log or (lambda msg: None)
     say(f"sweep {name}: {len(points)} points, {len(points) - len(todo)} already complete, "
         f"{len(todo)} to run on engine {engine!r}")
@@ -202,7 +214,7 @@ def run_sweep(
         outcome[p.label] = status
         say(f"[{i}/{len(todo)}] {p.label} {status}")
 
-    args = [(name, quick, p, str(root / p.label), plots) for p in todo]
+    args = [(name, quick, p, str(root / p.label), plots, force) for p in todo]
     if engine == "serial":
         pairs = zip(args, todo, strict=True)
         for i, (a, p) in enumerate(progress(pairs, total=len(todo), desc=name), 1):
@@ -278,6 +290,61 @@ def _write_table(root: Path) -> Path:
     path = root / "sweep.csv"
     write_text_atomic(path, buf.getvalue())
     return path
+
+
+def run_with_seeds(
+    name: str,
+    *,
+    quick: bool,
+    out: str | Path | None,
+    overrides: Mapping[str, str] | None = None,
+    seed: int = 0,
+    force: bool = False,
+    engine: Engine = "serial",
+    workers: int = 1,
+    figures: bool = True,
+    log: Any = None,
+) -> RunRecord:
+    """Run experiment ``name`` at ``seed`` into ``out/<name>`` and judge its ``pass_rate``
+    checks over ``exp.n_seeds(quick)`` seeds: ``seed`` and the next ones.
+
+    The other seeds run as a sweep (same ``overrides``; store ``out/<name>/sweep[-quick]/``), so
+    an interrupted run resumes them without redoing finished seeds; ``force`` reruns them. A
+    seed that raised counts as failing its checks. With ``out=None`` nothing is written and the
+    other seeds run in memory. An experiment without pass-rate checks runs once.
+    """
+    exp = get_experiment(name)
+    config = exp.make_config(quick=quick, overrides=overrides)
+    seeds = list(range(seed + 1, seed + exp.n_seeds(quick)))
+
+    def other_seeds() -> SeedMetrics:
+        if not seeds:
+            return []
+        if out is None:
+            return [(s, _metrics_or_empty(exp, config, s)) for s in seeds]
+        grid = {k: [v] for k, v in (overrides or {}).items()}
+        run_sweep(name, grid, seeds, out, quick=quick, engine=engine, workers=workers,
+                  force=force, log=log)
+        root = Path(out) / name / store_name(quick)
+        result: SeedMetrics = []
+        for p in sweep_points(canonical_grid(name, grid), seeds):
+            folder = root / p.label
+            metrics = (json.loads((folder / "metrics.json").read_text())["metrics"]
+                       if is_complete_run(folder) else {})
+            result.append((p.seed, metrics))
+        return result
+
+    return run_experiment(exp, config, seed=seed, out=out, figures=figures, force=force,
+                          other_seeds=other_seeds)
+
+
+def _metrics_or_empty(exp: Any, config: Any, seed: int) -> dict[str, float]:
+    import numpy as np
+
+    try:
+        return dict(exp.run(config, np.random.default_rng(seed)).metrics)
+    except Exception:  # a seed that raises fails its checks (missing metrics)
+        return {}
 
 
 def parse_grid(items: Sequence[str]) -> dict[str, list[str]]:

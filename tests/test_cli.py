@@ -118,8 +118,9 @@ def test_reproduce_writes_summary_table(toy, tmp_path, capsys):
     rc = cli.main(["reproduce", "--quick", "--only", "toy_experiment", "--out", str(tmp_path)])
     assert rc == 0
     summary = (tmp_path / "summary.md").read_text()
-    assert "| experiment | metric | value | reference | tolerance | pass/fail | source |" in summary
-    assert "| toy_experiment | n | 3 | 3 | ±0 | pass | closed form |" in summary
+    assert ("| experiment | metric | value | reference | tolerance | status | basis | source |"
+            in summary)
+    assert "| toy_experiment | n | 3 | 3 | ±0 | pass |  | closed form |" in summary
     assert "toy note" in summary
     assert "report:" in capsys.readouterr().out
 
@@ -175,6 +176,7 @@ def test_report_rebuilds_summary_from_complete_folders_only(toy, tmp_path, capsy
     (tmp_path / "summary.md").unlink(missing_ok=True)
     assert cli.main(["report", "--out", str(tmp_path)]) == 0
     summary = (tmp_path / "summary.md").read_text()
-    assert "| toy_experiment | n | 3 | 3 | ±0 | pass | closed form |" in summary
+    assert "| toy_experiment | n | 3 | 3 | ±0 | pass |  | closed form |" in summary
     assert "other" not in summary
+    assert (tmp_path / "report.html").is_file()
     assert cli.main(["report", "--out", str(tmp_path / "empty")]) == 2

@@ -3,7 +3,7 @@
 reproductions -> applications -> core. The core (systems, costs, bases, oracles, solvers,
 learners, simulate, mesh, ...) imports neither ``adpkit.applications`` nor
 ``adpkit.reproductions``; ``applications`` never imports ``reproductions``. The command-line
-tooling (cli, __main__, sweep) sits above everything and may import all of it.
+tooling (cli, __main__, sweep, report) sits above everything and may import all of it.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import pytest
 import adpkit
 
 PACKAGE = Path(adpkit.__file__).parent
-TOOLING = {"adpkit.cli", "adpkit.__main__", "adpkit.sweep"}
+TOOLING = {"adpkit.cli", "adpkit.__main__", "adpkit.sweep", "adpkit.report"}
 
 
 def module_name(path: Path) -> str:

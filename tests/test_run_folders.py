@@ -186,7 +186,7 @@ def test_report_names_every_corrupt_or_incomplete_folder(exp, tmp_path, capsys):
 def test_metrics_manifest_lists_what_the_run_wrote(exp, tmp_path):
     run_experiment(exp, Cfg(), out=tmp_path)
     m = json.loads((tmp_path / "folder_toy" / "metrics.json").read_text())
-    assert m["files"] == ["arrays.npz", "config.json", "draws.png", "metrics.json"]
+    assert m["files"] == ["arrays.npz", "config.json", "draws.png", "draws.svg", "metrics.json"]
     assert sorted(os.listdir(tmp_path / "folder_toy")) == m["files"]
 
 

@@ -91,10 +91,21 @@ def test_cli_sweep(toy_env, tmp_path, capsys):
                    "--out", str(tmp_path)])
     assert rc == 0
     assert "sweep table:" in capsys.readouterr().out
-    payload = json.loads((tmp_path / "sweep_toy" / "sweep" / "n=4,seed=1" / "metrics.json")
-                         .read_text())
+    payload = json.loads((tmp_path / "sweep_toy" / "sweep-quick" / "n=4,seed=1" /
+                          "metrics.json").read_text())
     assert payload["complete"] is True and payload["metrics"]["n"] == 4
     assert sys.modules.get("toy_experiments") is not None
+
+
+def test_quick_points_never_stand_in_for_full_ones(toy_env, tmp_path):
+    quick = run_sweep("sweep_toy", {"n": ["3"]}, [0], tmp_path, quick=True)
+    full = run_sweep("sweep_toy", {"n": ["3"]}, [0], tmp_path, quick=False)
+    assert (quick.n_ok, full.n_ok) == (1, 1)  # the full point ran although a quick one exists
+    assert quick.path.parent.name == "sweep-quick" and full.path.parent.name == "sweep"
+    again = run_sweep("sweep_toy", {"n": ["3"]}, [0], tmp_path, quick=False)
+    assert again.n_ok == 0  # resumed: nothing redone
+    forced = run_sweep("sweep_toy", {"n": ["3"]}, [0], tmp_path, quick=False, force=True)
+    assert forced.n_ok == 1
 
 
 # --------------------------------------------------------------------------- issue 9: sweeps

@@ -481,20 +481,21 @@ def summary_markdown(
     covered = ", ".join(f"{p['experiment']} (seed {p['seed']})" for p in payloads)
     lines += [f"Runs covered: {covered or 'none'}.", ""]
     lines += [
-        "| experiment | metric | value | reference | tolerance | pass/fail | source |",
-        "|---|---|---|---|---|---|---|",
+        "| experiment | metric | value | reference | tolerance | status | basis | source |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for p in payloads:
         if not p["checks"]:
-            lines.append(f"| {p['experiment']} | (no checks) | | | | ran | |")
+            lines.append(f"| {p['experiment']} | (no checks) | | | | ran | | |")
         for c in p["checks"]:
+            cells = check_cells(c)
             lines.append(
-                f"| {p['experiment']} | {c['metric']} | {float(c['value']):.6g} | "
-                f"{float(c['reference']):.6g} | {c['tolerance']} | "
-                f"{'pass' if c['passed'] else 'FAIL'} | {c['source']} |"
+                f"| {p['experiment']} | {c['metric']} | {cells['value']} | {cells['reference']} "
+                f"| {c['tolerance']} | {cells['status']} | {c.get('basis', '')} | "
+                f"{cells['source'].replace('|', chr(92) + '|')} |"
             )
     for name, why in failures.items():
-        lines.append(f"| {name} | (error) | | | | FAIL | {why} |")
+        lines.append(f"| {name} | (error) | | | | FAIL | | {why} |")
     notes = [(p["experiment"], n) for p in payloads for n in p["notes"]]
     if notes:
         lines += ["", "## Substitutions and unknowns", ""]
@@ -502,6 +503,24 @@ def summary_markdown(
     times = ", ".join(f"{p['experiment']} {p['seconds']:.1f}s" for p in payloads)
     lines += ["", f"Run times: {times}", ""]
     return "\n".join(lines)
+
+
+def check_cells(c: dict[str, Any]) -> dict[str, str]:
+    """The printed value, reference, status and source of one check of a metrics.json (the
+    summary and the report print checks alike)."""
+    status = c.get("status") or ("pass" if c["passed"] else "fail")
+    if status == "skipped":
+        return {"value": "not run", "reference": "", "status": "SKIPPED",
+                "source": f"not run: {c.get('reason', '')}; {c['source']}"}
+    if c.get("pass_rate") is not None:
+        n = len(c.get("seeds", []))
+        value = f"{100 * float(c['value']):.0f} % of {n} seeds"
+        reference = f"{100 * float(c['reference']):.0f} %"
+    else:
+        value, reference = f"{float(c['value']):.6g}", f"{float(c['reference']):.6g}"
+    return {"value": value, "reference": reference,
+            "status": "pass" if status == "pass" else "FAIL",
+            "source": str(c["source"])}
 
 
 def scan_runs(out: str | os.PathLike[str]) -> tuple[list[dict[str, Any]], dict[str, str]]:

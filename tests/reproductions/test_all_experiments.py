@@ -7,7 +7,8 @@ import math
 import pytest
 
 from adpkit.reproductions import get_experiment, registry
-from adpkit.reproductions._runner import is_complete_run, run_experiment
+from adpkit.reproductions._runner import is_complete_run
+from adpkit.sweep import run_with_seeds
 
 NAMES = sorted(registry())
 
@@ -30,7 +31,7 @@ def test_every_issue_experiment_is_registered():
 def test_quick_mode_passes_checks_and_writes_folder(name, quick_run):
     rec = quick_run(name)
     assert rec.checks, f"{name} defines no acceptance checks"
-    assert rec.passed, [c for c in rec.checks if not c.passed]
+    assert rec.passed, [c for c in rec.checks if c.status == "fail"]
     folder = rec.folder
     assert is_complete_run(folder)
     for f in ("config.json", "metrics.json", "arrays.npz"):
@@ -41,16 +42,20 @@ def test_quick_mode_passes_checks_and_writes_folder(name, quick_run):
     for key, value in rec.result.metrics.items():
         assert isinstance(value, (int, float, bool)), (key, type(value))
     for c in rec.checks:
-        assert math.isfinite(c.value), c
+        assert c.status == "skipped" or math.isfinite(c.value), c
     assert get_experiment(name).description
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_full_mode_passes_checks(name, tmp_path):
-    exp = get_experiment(name)
-    rec = run_experiment(exp, exp.make_config(quick=False), seed=0, out=tmp_path, figures=False)
-    assert rec.passed, [c for c in rec.checks if not c.passed]
+    """Full mode, with the pass-rate checks judged over the full seed count (>= 20)."""
+    rec = run_with_seeds(name, quick=False, out=tmp_path, figures=False,
+                         engine="processes", workers=2)
+    assert rec.passed, [c for c in rec.checks if c.status == "fail"]
+    for c in rec.checks:
+        if c.pass_rate is not None:
+            assert len(c.seeds) >= 20, c
 
 
 #: experiments built on values the spec marks UNKNOWN or on substitutes must say so in their notes

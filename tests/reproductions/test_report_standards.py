@@ -25,6 +25,13 @@ def test_every_check_states_its_reason(name):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_pass_rates_are_judged_over_enough_seeds(name):
+    exp = get_experiment(name)
+    if any(c.pass_rate is not None for c in exp.checks(exp.make_config(quick=False))):
+        assert exp.n_seeds(False) >= 20 and exp.n_seeds(True) >= 2, exp.pass_rate_seeds
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_experiment_names_source_and_published_numbers(name, quick_run):
     exp = get_experiment(name)
     assert exp.source.strip(), f"{name}: no source (paper, slide or figure)"
