@@ -76,6 +76,26 @@ def test_a_failing_check_exits_nonzero_unless_allowed(toy_env, tmp_path, capsys)
                      "--allow-failures"]) == 0
 
 
+def test_a_real_experiment_broken_by_set_fails_everywhere(tmp_path, capsys):
+    """Two policy/value-iteration steps cannot reach the DARE solution: the A6 checks fail,
+    the exit code says so, and the failing rows are in summary.md and report.html."""
+    name = "jagannathan_lqr_pi_vi"
+    args = ["--quick", "--out", str(tmp_path), "--set", "lqr.max_iter=2", "--no-plots"]
+    assert cli.main(["run", name, *args]) == 1
+    assert "CHECK(S) FAIL" in capsys.readouterr().out
+    assert cli.main(["reproduce", "--only", name, *args, "--force"]) == 1
+    failing = [c for c in _payload(tmp_path / name)["checks"] if c["status"] == "fail"]
+    assert failing
+    summary = (tmp_path / "summary.md").read_text()
+    page = (tmp_path / "report.html").read_text()
+    for c in failing:
+        assert f"| {name} | {c['metric']} |" in summary
+        row = [r for r in summary.splitlines() if r.startswith(f"| {name} | {c['metric']} |")]
+        assert "| FAIL |" in row[0]
+        assert (f'data-experiment="{name}" data-metric="{c["metric"]}" '
+                f'data-value="{c["value"]}" data-status="fail"') in page
+
+
 def test_reproduce_set_needs_one_experiment(toy_env, tmp_path, capsys):
     rc = cli.main(["reproduce", "--quick", "--only", "report_toy", "sweep_toy", "--set",
                    "n=3", "--out", str(tmp_path)])
