@@ -19,7 +19,7 @@ $(VENV)/.test-installed: $(BIN)/python pyproject.toml Makefile
 	touch $@
 
 demo: $(VENV)/.demo-installed
-	OPENBLAS_NUM_THREADS=1 $(BIN)/adpkit reproduce --quick --force --out $(OUT)
+	OPENBLAS_NUM_THREADS=1 $(BIN)/adpkit reproduce --quick --force --engine processes --workers 2 --out $(OUT)
 	@echo "Results: $(abspath $(OUT))/"
 	@echo "Report:  $(abspath $(OUT))/report.html  (summary: $(abspath $(OUT))/summary.md)"
 

@@ -143,12 +143,15 @@ def test_interrupted_reproduce_leaves_an_incomplete_summary(exp, tmp_path, monke
     assert "**INCOMPLETE**: 1 of 2 experiments finished" in summary
     assert "folder_toy_2" in summary.split("INCOMPLETE")[1].splitlines()[0]
     assert "Runs covered: folder_toy (seed 0)." in summary
+    page = (tmp_path / "report.html").read_text()  # the page says so too
+    assert 'id="incomplete"' in page and "folder_toy_2" in page.split('id="incomplete"')[1]
 
 
 def test_reproduce_refuses_existing_runs_without_force(exp, tmp_path, capsys):
     assert cli.main(["reproduce", "--only", "folder_toy", "--out", str(tmp_path)]) == 0
     summary = (tmp_path / "summary.md").read_text()
     assert "INCOMPLETE" not in summary and "Runs covered: folder_toy (seed 0)." in summary
+    assert 'id="incomplete"' not in (tmp_path / "report.html").read_text()
     CALLS.clear()
     assert cli.main(["reproduce", "--only", "folder_toy", "--out", str(tmp_path)]) == 2
     assert "already holds complete runs of folder_toy" in capsys.readouterr().err
