@@ -1,4 +1,9 @@
-"""Progress reporting for long runs: tqdm when installed and enabled, else silent."""
+"""Progress reporting for long runs: tqdm when installed and enabled, else silent.
+
+``ADPKIT_PROGRESS``: ``0`` turns bars off, ``1`` turns them on even off a terminal; unset, bars
+show when stderr is a terminal or the code runs in a Jupyter kernel. ``tqdm.auto`` picks the
+notebook widget in Jupyter and the text bar elsewhere.
+"""
 
 from __future__ import annotations
 
@@ -10,18 +15,23 @@ from typing import TypeVar
 T = TypeVar("T")
 
 
+def progress_enabled() -> bool:
+    """Whether bars show by default (module docstring)."""
+    setting = os.environ.get("ADPKIT_PROGRESS", "").strip()
+    if setting in ("0", "1"):
+        return setting == "1"
+    return sys.stderr.isatty() or "ipykernel" in sys.modules
+
+
 def progress(iterable: Iterable[T], total: int | None = None, desc: str = "",
              enabled: bool | None = None) -> Iterator[T]:
-    """Wrap ``iterable`` in a tqdm bar on stderr.
-
-    Enabled when ``enabled`` is True, or (``None``) when stderr is a terminal and the
-    environment variable ``ADPKIT_PROGRESS`` is not ``0``.
-    """
+    """Wrap ``iterable`` in a tqdm bar (``tqdm.auto``: a widget in notebooks, text on stderr
+    elsewhere) when ``enabled``, or (``None``) when :func:`progress_enabled`."""
     if enabled is None:
-        enabled = sys.stderr.isatty() and os.environ.get("ADPKIT_PROGRESS", "1") != "0"
+        enabled = progress_enabled()
     if enabled:
         try:
-            from tqdm import tqdm
+            from tqdm.auto import tqdm
         except ImportError:
             pass
         else:

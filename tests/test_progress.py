@@ -1,5 +1,7 @@
 """Progress bars: tqdm on stderr when enabled, a transparent pass-through otherwise."""
 
+import sys
+
 import pytest
 
 from adpkit._progress import progress
@@ -16,3 +18,17 @@ def test_disabled_by_default_off_a_terminal_and_by_the_environment(capsys, monke
     monkeypatch.setenv("ADPKIT_PROGRESS", "0")
     assert list(progress(range(3), enabled=None)) == [0, 1, 2]
     assert capsys.readouterr().err == ""
+
+
+def test_environment_forces_bars_on_and_notebooks_get_them(capsys, monkeypatch):
+    pytest.importorskip("tqdm", reason="tqdm (the 'progress' extra) is not installed")
+    from adpkit._progress import progress_enabled
+
+    monkeypatch.setenv("ADPKIT_PROGRESS", "1")  # on, although stderr is not a terminal
+    assert progress_enabled()
+    assert list(progress(range(3), desc="forced")) == [0, 1, 2]
+    assert "forced" in capsys.readouterr().err
+    monkeypatch.delenv("ADPKIT_PROGRESS")
+    assert not progress_enabled()  # captured stderr, no kernel
+    monkeypatch.setitem(sys.modules, "ipykernel", object())
+    assert progress_enabled()
