@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 OUT ?= results
 
-.PHONY: demo test venv lint bench clean
+.PHONY: demo test venv lint bench clean docs
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,10 @@ $(VENV)/.test-installed: $(BIN)/python pyproject.toml Makefile
 	$(BIN)/python -m pip install -e '.[plots,progress,test,dev,bench]'
 	touch $@
 
+$(VENV)/.docs-installed: $(BIN)/python pyproject.toml Makefile
+	$(BIN)/python -m pip install -e '.[docs,plots,bench]'
+	touch $@
+
 demo: $(VENV)/.demo-installed
 	OPENBLAS_NUM_THREADS=1 $(BIN)/adpkit reproduce --quick --force --out $(OUT)
 	@echo "Results: $(abspath $(OUT))/"
@@ -29,6 +33,12 @@ test: $(VENV)/.test-installed
 lint: $(VENV)/.test-installed
 	$(BIN)/ruff check adpkit tests benchmarks examples
 	$(BIN)/mypy adpkit
+
+docs: $(VENV)/.docs-installed  ## the site in docs/_build/html: a fresh build, warnings are errors
+	rm -rf docs/_build docs/api/generated
+	OPENBLAS_NUM_THREADS=1 ADPKIT_PROGRESS=0 $(BIN)/python -m sphinx -b html -E -W --keep-going \
+		docs docs/_build/html
+	@echo "Site: $(abspath docs/_build/html/index.html)"
 
 bench: $(VENV)/.test-installed  ## every benchmark table (bench extra is in the test install)
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done

@@ -84,6 +84,22 @@ def simulate(
 
     ``cost`` is any object with ``stage(x, u)`` (e.g. :class:`~adpkit.QuadraticCost`).
     Raises :class:`DivergenceError` when a state leaves ``|x| < divergence_bound`` or turns NaN.
+
+    Examples
+    --------
+    Two initial states at once; with a cost, the accumulated cost of a stabilizing u = -K x tends
+    to x0^T P_K x0 (the Lyapunov solution of :func:`adpkit.oracles.dt_policy_cost`):
+
+    >>> import numpy as np, adpkit
+    >>> system = adpkit.DiscreteLinearSystem([[1.0, 0.1], [0.0, 1.0]], [[0.0], [0.1]])
+    >>> cost = adpkit.QuadraticCost(np.eye(2), 1.0)
+    >>> K = [[1.0, 1.5]]
+    >>> traj = simulate(system, linear_policy(K), [[1.0, 0.0], [0.0, 1.0]], 2000, cost)
+    >>> traj.states.shape, traj.inputs.shape, traj.accumulated_cost.shape
+    ((2001, 2, 2), (2000, 2, 1), (2,))
+    >>> P_K = adpkit.oracles.dt_policy_cost(system.A, system.B, cost.Q, cost.R, K)
+    >>> bool(np.allclose(traj.accumulated_cost, np.diag(P_K)))
+    True
     """
     if not isinstance(system, DiscreteTimeSystem):
         raise InvalidParameterError(
@@ -126,6 +142,18 @@ def simulate_ct(
 
     ``x0`` is (n,) or (B, n). The accumulated cost is int_{t0}^{tf} Q(x) + W(u) dt
     (``cost`` needs ``stage(x, u)``), integrated with the states by ``solve_ivp`` (RK45).
+
+    Examples
+    --------
+    xdot = -x + u and u = -x from x0 = 1: x(t) = exp(-2t), int_0^2 x^2 + u^2 dt = (1 - e^-8) / 2:
+
+    >>> import numpy as np, adpkit
+    >>> system = adpkit.ContinuousLinearSystem([[-1.0]], [[1.0]])
+    >>> traj = simulate_ct(system, lambda x, t: -x, [1.0], 2.0, adpkit.QuadraticCost(1.0, 1.0))
+    >>> bool(np.isclose(traj.states[-1, 0], np.exp(-4.0)))
+    True
+    >>> bool(np.isclose(traj.accumulated_cost, (1 - np.exp(-8.0)) / 2))
+    True
     """
     from scipy.integrate import solve_ivp
 

@@ -150,6 +150,19 @@ def riccati_de(
     ------
     BackwardEscapeError
         when P(t) escapes to infinity before reaching t0 (only possible for the game).
+
+    Examples
+    --------
+    The linear example of the seed (S1-03/S1-04, tier C2): A = [[2, 3], [5, 6]], B = diag(1, 2),
+    Q = R = I, phi = 0, tf = 10; [P11, 2 P12, P22] at t = 0 and t = 9.9:
+
+    >>> import numpy as np
+    >>> sol = riccati_de([[2, 3], [5, 6]], [[1, 0], [0, 2]], np.eye(2), np.eye(2), 10.0)
+    >>> P0, P99 = sol(0.0), sol(9.9)
+    >>> np.round([P0[0, 0], 2 * P0[0, 1], P0[1, 1]], 4)
+    array([3.161 , 5.6467, 3.6777])
+    >>> np.round([P99[0, 0], 2 * P99[0, 1], P99[1, 1]], 4)
+    array([0.1453, 0.1492, 0.2053])
     """
     A, B, Q, R = _lq_data(A, B, Q, R)
     n = A.shape[0]

@@ -220,6 +220,19 @@ def dare(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> RiccatiSolut
 
     Raises :class:`NotStabilizableError` when no stabilizing solution exists and
     :class:`InaccurateSolutionError` when double precision cannot deliver it (module docstring).
+
+    Examples
+    --------
+    Online example 1 of the seed (S0-02, tier A1/A2):
+
+    >>> import numpy as np
+    >>> sol = dare([[0, -0.8], [0.8, 1.8]], [[0], [-1]], np.eye(2), 1.0)
+    >>> np.round(sol.K, 6)
+    array([[-0.632911, -1.256141]])
+    >>> np.round([sol.P[0, 0], 2 * sol.P[0, 1], sol.P[1, 1]], 4)
+    array([1.5063, 2.0098, 3.7879])
+    >>> round(float(np.abs(sol.closed_loop_eigenvalues).max()), 4)  # spectral radius of A - B K
+    0.3656
     """
     A, B, Q, R = _lq_data(A, B, Q, R)
     detectable = _check_stabilizable_detectable(A, B, Q, discrete=True)
@@ -242,6 +255,14 @@ def care(A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike) -> RiccatiSolut
     """Stabilizing solution of the continuous algebraic Riccati equation (scipy oracle).
 
     Refusals as for :func:`dare` (module docstring).
+
+    Examples
+    --------
+    The double integrator with Q = I, R = 1 has K = [1, sqrt(3)]:
+
+    >>> import numpy as np
+    >>> np.round(care([[0, 1], [0, 0]], [[0], [1]], np.eye(2), 1.0).K, 6)
+    array([[1.      , 1.732051]])
     """
     A, B, Q, R = _lq_data(A, B, Q, R)
     detectable = _check_stabilizable_detectable(A, B, Q, discrete=False)

@@ -766,6 +766,25 @@ def solve_finite_horizon(
         representable (``throw=True``).
     InsufficientExcitationError
         when the mesh does not determine the weights (rank-deficient A), whatever ``throw``.
+
+    Examples
+    --------
+    The linear example of the seed (S1-04) with the quadratic basis: the weight ODE (17) is the
+    Riccati differential equation, so w(0) = [P11, 2 P12, P22](0) (tier C2):
+
+    >>> import numpy as np, adpkit
+    >>> from adpkit.mesh import grid_mesh
+    >>> system = adpkit.ContinuousLinearSystem([[2, 3], [5, 6]], [[1, 0], [0, 2]])
+    >>> cost = adpkit.QuadraticCost(np.eye(2), np.eye(2))
+    >>> res = solve_finite_horizon(system, cost, adpkit.QuadraticBasis(2), grid_mesh(-1, 1, 5, 2),
+    ...                            10.0)
+    >>> res.status.name
+    'SUCCESS'
+    >>> np.round(res.weights_at(0.0), 4)
+    array([3.161 , 5.6467, 3.6777])
+    >>> u = res.policy(np.array([1.0, -1.0]), 0.0)  # the time-varying feedback u(x, t)
+    >>> u.shape
+    (2,)
     """
     opts = resolve_options(FiniteHorizonOptions, options, option_keywords)
     X, g_ = _check_problem(system, cost, basis, mesh, t_final, t0, gamma)

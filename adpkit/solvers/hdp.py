@@ -297,6 +297,25 @@ def hdp(
         (``throw=True``) Non-finite or exploding weights.
     InaccurateSolutionError
         (``throw=True``) Converged, but a check of the answer failed (module docstring).
+
+    Examples
+    --------
+    Offline example 1 of the seed (S0-05a) with its exact linear model: HDP with a quadratic
+    critic and a linear actor returns the DARE (tier C1; u = W_A^T x = -K x):
+
+    >>> import numpy as np, adpkit
+    >>> from adpkit.mesh import grid_mesh
+    >>> system = adpkit.DiscreteLinearSystem([[0.3, -0.8], [0.8, 1.8]], [[0.0], [-1.0]])
+    >>> cost = adpkit.QuadraticCost(np.eye(2), 1.0)
+    >>> sol = hdp(system, cost, adpkit.QuadraticBasis(2), adpkit.PolynomialBasis(2, (1,)),
+    ...           grid_mesh(-0.5, 0.5, 5, 2))
+    >>> sol.status.name
+    'SUCCESS'
+    >>> np.round(sol.W_A[:, 0], 6)
+    array([0.690966, 1.340499])
+    >>> P = adpkit.oracles.dare(system.A, system.B, cost.Q, cost.R).P
+    >>> bool(np.allclose(sol.W_V, [P[0, 0], 2 * P[0, 1], P[1, 1]]))
+    True
     """
     opts = resolve_options(HDPOptions, options, option_keywords)
     mdl = _Model(model)

@@ -997,6 +997,22 @@ def policy_iteration(
     Returns
     -------
     LQRResult; P_j decreases monotonically (P_{j+1} <= P_j) and converges quadratically.
+
+    Examples
+    --------
+    Online example 1 of the seed (S0-02), from its admissible K0, model based and from data:
+
+    >>> import numpy as np, adpkit
+    >>> system = adpkit.DiscreteLinearSystem([[0, -0.8], [0.8, 1.8]], [[0], [-1]])
+    >>> cost = adpkit.QuadraticCost(np.eye(2), 1.0)
+    >>> res = policy_iteration(system, cost, K0=[[-0.5, -1.4]])
+    >>> res.status.name, res.n_iter <= 6
+    ('SUCCESS', True)
+    >>> np.round(res.K, 6)
+    array([[-0.632911, -1.256141]])
+    >>> data = policy_iteration(system, cost, K0=[[-0.5, -1.4]], method="data", rng=0)
+    >>> bool(np.allclose(data.P, adpkit.oracles.dare(system.A, system.B, cost.Q, cost.R).P))
+    True
     """
     check_option("method", method, ("model", "data"))
     _check_problem(system, cost)
@@ -1034,6 +1050,16 @@ def value_iteration(
     -------
     LQRResult. A converged VI whose final gain does not stabilize the plant (an undetectable
     (A, Q^(1/2)): VI then converges to a non-stabilizing Riccati solution) is NOT_STABILIZING.
+
+    Examples
+    --------
+    >>> import numpy as np, adpkit
+    >>> system = adpkit.DiscreteLinearSystem([[0, -0.8], [0.8, 1.8]], [[0], [-1]])
+    >>> res = value_iteration(system, adpkit.QuadraticCost(np.eye(2), 1.0))
+    >>> res.status.name
+    'SUCCESS'
+    >>> np.round([res.P[0, 0], 2 * res.P[0, 1], res.P[1, 1]], 4)
+    array([1.5063, 2.0098, 3.7879])
     """
     check_option("method", method, ("model", "data"))
     _check_problem(system, cost)

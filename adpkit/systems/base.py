@@ -159,7 +159,7 @@ def numerical_jacobian(
 ) -> FloatArray:
     """Central-difference Jacobian of a batched map ``fun`` (step ``eps``, error O(eps^2)).
 
-    ``fun`` maps (..., n) -> (..., *p); the result has shape (..., *p, n).
+    ``fun`` maps ``(..., n) -> (..., *p)``; the result has shape ``(..., *p, n)``.
     """
     x = np.asarray(x, dtype=float)
     n = x.shape[-1]
@@ -198,7 +198,7 @@ class _NotComplexSafe(Exception):
 def complex_step_jacobian(
     fun: Callable[[Any], Any], x: ArrayLike, h: float = COMPLEX_STEP
 ) -> FloatArray:
-    """Complex-step Jacobian Im fun(x + i h e_i) / h of a batched map, shape (..., *p, n).
+    """Complex-step Jacobian Im fun(x + i h e_i) / h of a batched map, shape ``(..., *p, n)``.
 
     Exact to rounding for real-analytic code written with numpy operators and ufuncs. Raises
     :class:`~adpkit.errors.InvalidParameterError` when the code is not complex-safe: it raises

@@ -58,6 +58,16 @@ def linearize(
     :class:`~adpkit.ContinuousLinearSystem` for a CT one, with A = dF/dx (x, u), B = dF/du (x, u)
     (= g(x) for control-affine F) and, for a system with disturbances, E = k(x). It describes
     the deviations from (x, u); (x, u) need not be an equilibrium.
+
+    Examples
+    --------
+    >>> import numpy as np, adpkit
+    >>> from adpkit.systems.converse_hjb import ConverseHJBSystem
+    >>> lin = linearize(ConverseHJBSystem(), np.zeros(2), np.zeros(1))
+    >>> lin.A, lin.B
+    (array([[-1. ,  1. ],
+           [-0.5,  4. ]]), array([[0.],
+           [3.]]))
     """
     if not isinstance(system, (DiscreteTimeSystem, ContinuousTimeSystem)):
         raise InvalidParameterError(
@@ -101,6 +111,15 @@ def discretize(
     -------
     DiscreteLinearSystem for a ContinuousLinearSystem (exact matrices of each method, with E
     carried over as a held input), else a :class:`DiscretizedSystem`.
+
+    Examples
+    --------
+    Zero-order hold of xdot = -x + u with dt = 0.5: A_d = exp(-0.5), B_d = 1 - exp(-0.5):
+
+    >>> import numpy as np, adpkit
+    >>> dt_system = discretize(adpkit.ContinuousLinearSystem([[-1.0]], [[1.0]]), 0.5)
+    >>> bool(np.allclose([dt_system.A[0, 0], dt_system.B[0, 0]], [np.exp(-0.5), 1 - np.exp(-0.5)]))
+    True
     """
     if not isinstance(system, ContinuousTimeSystem):
         raise InvalidParameterError(
