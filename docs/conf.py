@@ -22,6 +22,8 @@ import sys
 from pathlib import Path
 
 import sphinx.ext.autosummary as _autosummary
+from sphinx.errors import PycodeError
+from sphinx.pycode import ModuleAnalyzer
 from sphinx.util import logging
 
 DOCS = Path(__file__).resolve().parent
@@ -86,8 +88,9 @@ myst_enable_extensions = ["colon_fence"]
 myst_heading_anchors = 3
 
 # Modules with a page in the API reference (their members: __all__ where a module defines it,
-# else the public names defined in the module). The tooling modules (adpkit.reproductions.*,
-# adpkit.plots, adpkit.report, adpkit.cli, adpkit.sweep) are not part of the strict build yet.
+# else the public classes and functions defined in the module). Not in the strict build yet:
+# the experiment modules adpkit/reproductions/<name>.py, adpkit.plots, adpkit.report,
+# adpkit.cli and adpkit.sweep (under active development in other branches).
 API_MODULES = {
     "systems": ["adpkit.systems.base", "adpkit.systems.linear", "adpkit.systems.transforms",
                 "adpkit.systems.jagannathan", "adpkit.systems.converse_hjb",
@@ -105,8 +108,10 @@ API_MODULES = {
     "applications": ["adpkit.applications.engine", "adpkit.applications.engine_controller",
                      "adpkit.applications.unicycle", "adpkit.applications.formation",
                      "adpkit.applications.robot_arm", "adpkit.applications.nn_robot_controller"],
+    "experiments": ["adpkit.reproductions.base"],  # the extension API, not the experiments
 }
-PUBLIC_PACKAGES = ["adpkit", "adpkit.systems", "adpkit.costs", "adpkit.bases", "adpkit.oracles"]
+PUBLIC_PACKAGES = ["adpkit", "adpkit.systems", "adpkit.costs", "adpkit.bases", "adpkit.oracles",
+                   "adpkit.reproductions"]
 
 
 def module_members(module_name: str) -> list[str]:
@@ -395,6 +400,29 @@ def plain_math(app, what, name, obj, options, lines):
     lines[:] = out
 
 
+# -- data: a doc-comment, never the docstring of its type --------------------------------------
+def data_doc_comment(app, what, name, obj, options, lines):
+    """A re-exported constant (``adpkit.STATUS_ERRORS``) would show the docstring of ``dict``:
+    take the ``#:`` comment of the module that defines it instead (or nothing)."""
+    type_doc = getattr(type(obj), "__doc__", None)
+    if what not in ("data", "attribute") or not type_doc:
+        return
+    first = [line for line in lines if line.strip()][:1]
+    if first != inspect.cleandoc(type_doc).splitlines()[:1]:
+        return
+    short = name.rpartition(".")[2]
+    for module_name, module in list(sys.modules.items()):
+        if module_name.startswith("adpkit") and getattr(module, short, None) is obj:
+            try:
+                comments = ModuleAnalyzer.for_module(module_name).find_attr_docs()
+            except PycodeError:
+                continue
+            if ("", short) in comments:
+                lines[:] = list(comments[("", short)])
+                return
+    lines[:] = []
+
+
 # -- the tutorials: run once per build, output included by the pages ------------------------------
 TUTORIALS = ["pendulum_hdp", "vanderpol_finite_horizon", "online_regulator"]
 
@@ -423,6 +451,7 @@ def run_tutorials(app) -> None:
 def setup(app):
     app.connect("builder-inited", write_module_pages)
     app.connect("builder-inited", run_tutorials)
+    app.connect("autodoc-process-docstring", data_doc_comment, priority=80)
     app.connect("autodoc-process-docstring", plain_math, priority=90)
     app.connect("autodoc-process-docstring", compact_parameters, priority=100)
     app.connect("missing-reference", resolve_alias)
