@@ -179,7 +179,8 @@ def match_with_error(
             top.plot(x, V[:, j], label=lab, **styles[j])
         top.plot(x, R[:, j], **(REFERENCE_STYLE | {"label": reference_label if j == 0 else None}))
         err = np.abs(V[:, j] - R[:, j])
-        low.semilogy(x, np.maximum(err, 1e-300), color=styles[j]["color"], lw=0.9,
+        # exact zeros are left out (a log axis cannot show them; a floor would stretch it)
+        low.semilogy(x, np.where(err > 0, err, np.nan), color=styles[j]["color"], lw=0.9,
                      marker="." if discrete else None, ls="" if discrete else "-")
     top.set(ylabel=ylabel, title=title)
     top.legend(fontsize=8, ncol=2 if V.shape[1] > 4 else 1)
