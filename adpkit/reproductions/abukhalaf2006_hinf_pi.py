@@ -12,6 +12,12 @@ Three runs of :func:`adpkit.solvers.hinf_pi.hinf_policy_iteration` (Algorithm 1)
    literature, unverified), unconstrained and with |u| <= 2 (tanh W(u), S1-09c). The resulting
    feedback is simulated under d(t) = 5 sin(t) e^{-t} (literature, unverified) from x0 = 0, and
    the attenuation ratio int_0^t (h^T h + W(u)) / int_0^t |d|^2 is compared with gamma^2.
+
+Checks (issue 10): each has a basis (the game ARE as oracle, the S1-07 properties as theory,
+S1-08's 4-decimal gains as precision). |u| <= 2 of the constrained run is no longer a check
+(the tanh feedback meets it by construction; ``con_max_abs_u`` stays a metric); instead the
+HJI residual of the nonlinear values is compared with that of the game-ARE value x^T P x of the
+linearization on the same evaluation states (baseline: it lies in the basis's span).
 """
 
 from __future__ import annotations
@@ -27,9 +33,14 @@ from adpkit.costs.saturated import TanhSaturatedCost
 from adpkit.errors import ConvergenceWarning
 from adpkit.oracles.game import game_care
 from adpkit.oracles.riccati import care
-from adpkit.reproductions.base import Check, Experiment, Result, register
+from adpkit.reproductions.base import Check, Experiment, Gap, Published, Result, register
 from adpkit.simulate import simulate_ct
-from adpkit.solvers.hinf_pi import HinfPIOptions, HinfPIResult, hinf_policy_iteration
+from adpkit.solvers.hinf_pi import (
+    HinfPIOptions,
+    HinfPIResult,
+    hinf_policy_iteration,
+    hji_residual,
+)
 from adpkit.systems.linear import ContinuousLinearSystem
 from adpkit.systems.rtac import RTAC
 
@@ -139,6 +150,16 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     )
     _, X_c, U_c, rho_c = _attenuation(con, rtac, cost_c, cfg)
 
+    # baseline of the nonlinear HJI residuals: the game-ARE value of the linearization,
+    # x^T P x (its quadratic monomials are the first 10 of the basis), on the same states
+    w_are = qb.weights_from_P(exact.P)
+    nl_res_are = hji_residual(rtac, cost_nl, qb, w_are, cfg.gamma, nl.eval_states)
+    con_res_are = hji_residual(rtac, cost_c, qb, w_are, cfg.gamma, con.eval_states)
+    # the learned saddle gains of the LQ run, per outer iteration (u = -K_j x, d = L_j x)
+    P_outer = np.stack([qb.P_from_weights(w) for w in lq.outer_weights])
+    K_outer = np.einsum("mn,jnk->jmk", np.linalg.solve(R, B.T), P_outer)[:, 0]
+    L_outer = np.einsum("qn,jnk->jqk", E.T, P_outer)[:, 0] / cfg.gamma**2
+
     P_nl = qb.P_from_weights(nl.weights[: qb.n_features])
     P_c = qb.P_from_weights(con.weights[: qb.n_features])
     scale = float(np.max(np.abs(exact.P)))
@@ -180,7 +201,13 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "con_attenuation_max": float(np.max(rho_c)),
         "con_max_abs_u": float(np.max(np.abs(U_c))),
         "gamma_squared": cfg.gamma**2,
+        "nl_hji_residual_game_are": nl_res_are,
+        "nl_hji_residual_ratio_to_game_are": float(nl.stats["hji_residual"] / nl_res_are),
+        "con_hji_residual_game_are": con_res_are,
+        "con_hji_residual_ratio_to_game_are": float(con.stats["hji_residual"] / con_res_are),
     }
+    metrics.update({f"lq_u_gain_{i + 1}": float(-K_outer[-1, i]) for i in range(4)})
+    metrics.update({f"lq_d_gain_{i + 1}": float(L_outer[-1, i]) for i in range(4)})
     notes = [
         "Sign convention: u = -K x and d = +L x; S1-08 prints the feedbacks -K and L themselves.",
         f"Pole-placement u0: H-infinity norm of its closed loop (d -> z) is {pp_norm:.4g}, "
@@ -196,6 +223,9 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         f"(half-width {cfg.nl.region:g}): there the feedback extrapolates the polynomial value.",
         "The nonlinear values are least-squares approximations: their monotonicity is reported, "
         "not required (the proofs are for the exact value functions).",
+        f"HJI residual (max over the evaluation states): nonlinear {nl.stats['hji_residual']:.3g}"
+        f" and constrained {con.stats['hji_residual']:.3g}, against {nl_res_are:.3g} and "
+        f"{con_res_are:.3g} for the game-ARE value x^T P x of the linearization (baseline).",
         "S1-08 reports attenuation ~16 (unconstrained) and ~10 (constrained) for its own, "
         "unknown x0 and d(t); the ratios here are for the choices above, not the paper's.",
     ]
@@ -214,18 +244,23 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "game_P": exact.P,
         "nl_weights": nl.weights,
         "con_weights": con.weights,
+        "lq_outer_u_gains": -K_outer,
+        "lq_outer_d_gains": L_outer,
+        "game_u_gain": -exact.K[0],
+        "game_d_gain": exact.L[0],
+        "input_bound": np.array(a),
     }
     return Result(metrics=metrics, arrays=arrays, notes=notes)
 
 
 def plot(result: Result) -> dict:
-    from adpkit.plots import pyplot
+    from adpkit.plots import REFERENCE_STYLE, line_styles, match_with_error, pyplot
 
     plt = pyplot()
     a = result.arrays
     figs = {}
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
     for ax, key, title in zip(
         axes, ("lq_values", "pp_values", "nl_values"),
         ("LQ, LQR u0", "LQ, pole-placement u0", "nonlinear RTAC, 45 terms"), strict=True,
@@ -235,43 +270,62 @@ def plot(result: Result) -> dict:
         ends = np.r_[np.nonzero(np.diff(v[:, 0]))[0], len(v) - 1]
         ax.plot(ends, v[ends, 1], "o", label="outer V_inf^j")
         ax.set_title(title)
-        ax.set_xlabel("policy evaluation #")
-        ax.set_ylabel("mean V over evaluation states")
+        ax.set_xlabel("policy evaluation # [-]")
+        ax.set_ylabel("mean V over evaluation states [-]")
         if key == "pp_values":
             ax.set_yscale("symlog")
         ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     figs["values_vs_iteration"] = fig
+
+    j = np.arange(len(a["lq_outer_u_gains"]))
+    gains = np.hstack([a["lq_outer_u_gains"], a["lq_outer_d_gains"]])
+    refs = np.tile(np.r_[a["game_u_gain"], a["game_d_gain"]], (len(j), 1))
+    labels = [f"u gain on {s}" for s in ("r", "r'", "theta", "theta'")] + [
+        f"d gain on {s}" for s in ("r", "r'", "theta", "theta'")]
+    figs["lq_gains_vs_game_are"] = match_with_error(
+        j, gains, refs, labels, xlabel="outer iteration j [-]", ylabel="gain [-]",
+        title="LQ policy iteration: saddle gains vs the game ARE", discrete=True,
+        reference_label="game ARE")
 
     names = ["r", "r'", "theta", "theta'"]
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for ax, key, title in zip(axes, ("nl_states", "con_states"),
                               ("unconstrained", "|u| <= bound"), strict=True):
-        for i in range(4):
-            ax.plot(a["t"], a[key][:, i], label=names[i])
+        for i, st in enumerate(line_styles(4)):
+            ax.plot(a["t"], a[key][:, i], label=names[i], **st)
         ax.set_title(f"closed-loop states under d(t) = 5 sin(t) e^-t, {title}")
+        ax.set_ylabel("state [-]")
         ax.legend(fontsize=8, ncol=4)
-    axes[-1].set_xlabel("t")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t [-]")
     fig.tight_layout()
     figs["states"] = fig
 
     fig, ax = plt.subplots(figsize=(8, 3.2))
     ax.plot(a["t"], a["nl_inputs"][:, 0], label="unconstrained")
-    ax.plot(a["t"], a["con_inputs"][:, 0], label="constrained")
-    ax.set_xlabel("t")
-    ax.set_ylabel("u")
-    ax.legend()
+    ax.plot(a["t"], a["con_inputs"][:, 0], "--", label="constrained")
+    bound = float(a["input_bound"])
+    for sgn in (1.0, -1.0):
+        ax.axhline(sgn * bound, **(REFERENCE_STYLE | {"label": "input bound" if sgn > 0
+                                                      else None}))
+    ax.set_xlabel("t [-]")
+    ax.set_ylabel("u [-]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
     fig.tight_layout()
     figs["control"] = fig
 
     fig, ax = plt.subplots(figsize=(8, 3.2))
     ax.plot(a["t"], a["nl_attenuation"], label="unconstrained")
-    ax.plot(a["t"], a["con_attenuation"], label="constrained")
-    ax.axhline(result.metrics["gamma_squared"], color="k", ls="--", label="gamma^2")
+    ax.plot(a["t"], a["con_attenuation"], "--", label="constrained")
+    ax.axhline(result.metrics["gamma_squared"], **(REFERENCE_STYLE | {"label": "gamma^2"}))
     ax.set_yscale("log")
-    ax.set_xlabel("t")
-    ax.set_ylabel("int (h'h + W(u)) / int |d|^2")
-    ax.legend()
+    ax.set_xlabel("t [-]")
+    ax.set_ylabel("int (h'h + W(u)) / int |d|^2 [-]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     figs["attenuation"] = fig
     return figs
@@ -279,22 +333,37 @@ def plot(result: Result) -> dict:
 
 def checks(config: Config) -> list[Check]:
     g2 = config.gamma**2
+    dissipation = ("S1-06/S1-08: the HJI solution V >= 0 gives int (h'h + W(u)) <= gamma^2 "
+                   "int |d|^2 from x0 = 0 (dissipation inequality); gamma = 10 DECODED")
     out = [
-        Check("lq_P_error", 0.0, 1e-9, "abs", source="seed-spec C3 (game ARE, S1-08)"),
-        Check("lq_inner_monotone", 1.0, mode="true", source="seed-spec C3 / S1-07"),
-        Check("lq_outer_monotone", 1.0, mode="true", source="seed-spec C3 / S1-07"),
-        Check("lq_u_gain_error_vs_S1_08", 0.0, 5e-5, "abs",
-              source="S1-08 printed gains, 4 decimals"),
-        Check("lq_d_gain_error_vs_S1_08", 0.0, 5e-5, "abs",
-              source="S1-08 printed gains, 4 decimals"),
-        Check("pp_P_error", 0.0, 1e-9, "abs",
-              source="S1-07 trials: the outer loop still converges"),
-        Check("pp_stability_losses", 1.0, mode="ge",
-              source="S1-07 trials: a disturbance iterate destabilizes the loop"),
-        Check("nl_converged", 1.0, mode="true", source="S1-07 Algorithm 1 (nonlinear RTAC)"),
-        Check("nl_attenuation_max", g2, mode="le", source="S1-08: attenuation below gamma^2"),
-        Check("con_attenuation_max", g2, mode="le", source="S1-08: attenuation below gamma^2"),
-        Check("con_max_abs_u", config.input_bound, mode="le", source="seed-spec C4"),
+        Check("lq_P_error", 0.0, 1e-9, "abs", basis="oracle",
+              source="seed-spec C3: the game ARE (scipy, residual ~1e-13), tolerance 1e-9"),
+        Check("lq_inner_monotone", 1.0, mode="true", basis="theory",
+              source="S1-07 slide 34 (Abu-Khalaf et al. 2006): V_i^j nondecreasing in i from a "
+                     "stabilizing u0 (C3)"),
+        Check("lq_outer_monotone", 1.0, mode="true", basis="theory",
+              source="S1-07 slide 34: V_inf^j nonincreasing in j (C3)"),
+        Check("lq_u_gain_error_vs_S1_08", 0.0, 5e-5, "abs", basis="precision",
+              source="S1-08 prints the game-ARE gains to 4 decimals: half a unit, 5e-5"),
+        Check("lq_d_gain_error_vs_S1_08", 0.0, 5e-5, "abs", basis="precision",
+              source="S1-08 prints the game-ARE gains to 4 decimals: half a unit, 5e-5"),
+        Check("pp_P_error", 0.0, 1e-9, "abs", basis="oracle",
+              source="S1-07 trials: the outer loop still reaches the game ARE (tolerance of C3)"),
+        Check("pp_stability_losses", 1.0, mode="ge", basis="theory",
+              source="S1-07 caveat (RAS shrinks, needs Omega* in Omega0): the pole-placement "
+                     "u0's closed loop has an H-infinity norm above gamma "
+                     "(pp_u0_closed_loop_hinf_norm), so its worst-case inner game has no "
+                     "stabilizing solution and a disturbance iterate must destabilize the loop"),
+        Check("nl_converged", 1.0, mode="true", basis="theory",
+              source="S1-07 Algorithm 1 converges on Omega0 (nonlinear RTAC)"),
+        Check("nl_attenuation_max", g2, mode="le", basis="theory", source=dissipation),
+        Check("con_attenuation_max", g2, mode="le", basis="theory", source=dissipation),
+        Check("nl_hji_residual_ratio_to_game_are", 1.0, 0.0, "le", basis="baseline",
+              source="HJI residual of the 45-term value on the evaluation states no larger than "
+                     "that of the game-ARE value x^T P x of the linearization (in the basis's "
+                     "span), computed in the run"),
+        Check("con_hji_residual_ratio_to_game_are", 1.0, 0.0, "le", basis="baseline",
+              source="as nl, with the tanh W(u) and |u| <= 2 in both Hamiltonians"),
     ]
     return out
 
@@ -310,5 +379,27 @@ EXPERIMENT = register(
         checks=checks,
         quick={"nl.n_mesh": 600, "lq.max_outer": 40, "nl.max_outer": 40, "t_final": 30.0,
                "n_samples": 1201},
+        source="Abu-Khalaf, Lewis & Huang, IEEE TAC 51(12) 2006, Algorithm 1; deck 001 slides "
+        "33-34 and 48-50 (S1-07, S1-08)",
+        published=tuple(
+            Published(f"game-ARE control gain on {s} (u = [..] x)", f"{v:.4f}", "S1-08",
+                      f"lq_u_gain_{i + 1}")
+            for i, (s, v) in enumerate(zip(("r", "r'", "theta", "theta'"), PRINTED_U,
+                                           strict=True))
+        ) + tuple(
+            Published(f"game-ARE disturbance gain on {s} (d = [..] x)", f"{v:.4f}", "S1-08",
+                      f"lq_d_gain_{i + 1}")
+            for i, (s, v) in enumerate(zip(("r", "r'", "theta", "theta'"), PRINTED_D,
+                                           strict=True))
+        ) + (
+            Published("attenuation ratio, unconstrained (x0, d(t) UNKNOWN: not these inputs)",
+                      "about 16", "S1-08 Fig. 12", "nl_attenuation_max"),
+            Published("attenuation ratio, |u| <= 2 (x0, d(t) UNKNOWN: not these inputs)",
+                      "at most about 10", "S1-09c Fig. 24", "con_attenuation_max"),
+        ),
+        gaps=(
+            Gap("lq_P_error", "game ARE (adpkit.oracles.game.game_care, scipy), LQR u0"),
+            Gap("pp_P_error", "game ARE, pole-placement u0"),
+        ),
     )
 )

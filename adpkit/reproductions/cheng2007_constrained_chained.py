@@ -8,6 +8,12 @@ the NN feedback is compared with the CasADi NLP optimum under the same W(u) and 
 As there, the gap comes from the basis (eq. 21 lacks x1 x2 x3): over 200 states in
 [-0.5, 0.5]^3 the paper's basis is 1.1 % (median) and 6.6 % (max) above the NLP, eq. (21) plus
 x1 x2 x3 (reported alongside, ``compare_extended``) at most 0.042 %.
+
+Checks (issue 10): the bound margins |u_i| <= a_i are no longer checks (they hold by
+construction of the tanh feedback, eq. 23; the margins stay as metrics). What can fail is
+judged instead: the NN's HJB residual against the Riccati value of the linearization, each
+state's NLP gap against its verification bound (the NLP solved under the same W(u) and
+bounds), and the median gap against the saturated LQ feedback u = -A tanh(K(t) x / A).
 """
 
 from __future__ import annotations
@@ -16,9 +22,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adpkit.reproductions.base import Check, Experiment, Result, register
+from adpkit.reproductions.base import Check, Experiment, Gap, Published, Result, register
 from adpkit.reproductions.cheng2007_chained import Config as ChainedConfig
-from adpkit.reproductions.cheng2007_chained import gap_checks, plot_chained, run_chained
+from adpkit.reproductions.cheng2007_chained import (
+    escape_checks,
+    gap_checks,
+    identity_check,
+    plot_chained,
+    residual_check,
+    run_chained,
+)
 
 BOUNDS = (1.0, 2.0)  # S1-09b, DECODED
 
@@ -46,13 +59,8 @@ def plot(result: Result) -> dict:
 
 
 def checks(config: Config) -> list[Check]:
-    out = [
-        Check("u1_bound_margin", 0.0, 0.0, "ge", source="S1-09 eq. (23): |u1| <= 1 (tier C4)"),
-        Check("u2_bound_margin", 0.0, 0.0, "ge", source="S1-09 eq. (23): |u2| <= 2 (tier C4)"),
-        Check("hjb_residual_relative", 0.0, 1.0, "le",
-              source="S1-09 residual on held-out states, relative to rms Q(x)"),
-    ]
-    return out + gap_checks(config)
+    return ([residual_check("S1-09 eqs. (25)-(27)"), identity_check()] + escape_checks(config)
+            + gap_checks(config))
 
 
 EXPERIMENT = register(Experiment(
@@ -60,4 +68,22 @@ EXPERIMENT = register(Experiment(
     description="S1-09b chained system with |u1| <= 1, |u2| <= 2: tanh-cost HJB ODE vs NLP",
     config_type=Config, run=run, plot=plot, checks=checks,
     quick={"n_initial_states": 10, "nlp_intervals": 40},
+    source="Cheng, Lewis & Abu-Khalaf, IEEE TNN 18(6) 2007; deck 001 slides 51-60 (S1-09b, "
+           "eqs. 22-27 and 30-31, Figs. 18-20)",
+    published=(
+        Published("input bounds", "|u1| <= 1, |u2| <= 2", "S1-09b (DECODED)"),
+        Published("weights over t in [0, 30] (as Fig. 4)", "range [-4, 10]", "S1-09b Fig. 18"),
+        Published("states over t in [0, 25] (x0 UNKNOWN)", "range [-0.2, 1.2]",
+                  "S1-09b Fig. 19"),
+        Published("controls over t in [0, 25] (x0 UNKNOWN)", "range [-2, 0.5]",
+                  "S1-09b Fig. 20"),
+        Published("the constrained ODE escapes in backward time too (spec's trials)",
+                  "escapes", "seed-spec S1-05 lesson", "escape_time"),
+    ),
+    gaps=(
+        Gap("nlp_gap_pct_median", "direct NLP under the same W(u) and bounds (CasADi/IPOPT), "
+            "median over the initial states [%]"),
+        Gap("nlp_gap_pct_max", "direct NLP under the same W(u) and bounds (CasADi/IPOPT), "
+            "largest over the initial states [%]"),
+    ),
 ))

@@ -6,6 +6,13 @@ The HJI weight ODE uses ghat ghat^T = 1/4 g R^{-1} g^T - 1/(4 gamma^2) k k^T (un
 saturated Hamiltonian (|u| <= 2); feedback u(x, t) and worst disturbance d(x, t). Closed loop with
 the disturbance d(t): states, control and the attenuation ratio
 int_0^t z^T z / int_0^t d^T d against t, which must stay below gamma^2 (Figs. 9-12, 21-24).
+
+Checks (issue 10): the attenuation below gamma^2 (the dissipation inequality of the HJI
+solution from x0 = 0); the HJI residual of the NN value against that of the game Riccati value
+x^T P(t) x of the linearization (baseline, same held-out states); and, as an exact check of
+the HJI weight ODE with ghat ghat^T, the same solver on the linearization with the quadratic
+basis against the game Riccati DE (to 1e-8, like C2). |u| <= 2 is not a check: the tanh
+feedback meets it by construction (``u_bound_margin`` stays a metric).
 """
 
 from __future__ import annotations
@@ -19,10 +26,19 @@ from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs import QuadraticCost, TanhSaturatedCost
 from adpkit.mesh import grid_mesh
 from adpkit.oracles.finite_horizon import riccati_de
-from adpkit.reproductions.base import Check, Experiment, Result, register
+from adpkit.reproductions.base import Check, Experiment, Gap, Published, Result, register
+from adpkit.reproductions.cheng2007_chained import (
+    held_out_states,
+    relative_residual,
+    riccati_value_residual,
+)
 from adpkit.simulate import simulate_ct
 from adpkit.solvers.finite_horizon import FiniteHorizonOptions, solve_finite_horizon
+from adpkit.systems.linear import ContinuousLinearSystem
 from adpkit.systems.rtac import RTAC
+
+#: options of the exact (linearized) check: tight, as the C2 check of cheng2007_linear
+EXACT_SOLVER = FiniteHorizonOptions(method="DOP853", rtol=1e-12, atol=1e-12)
 
 
 @dataclass(frozen=True)
@@ -71,11 +87,26 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     w_game = QuadraticBasis(4).weights_from_P(game(0.0))  # same order as degree 2 of `basis`
     metrics: dict[str, float] = {}
     arrays: dict[str, np.ndarray] = {}
+    # exact check of the HJI weight ODE: the linearization with the quadratic basis is the game
+    # Riccati DE (any mesh of rank 10; 3^4 grid on [-1, 1]^4)
+    lin = solve_finite_horizon(ContinuousLinearSystem(A, B, E), QuadraticCost(Q, np.eye(1)),
+                               QuadraticBasis(4), grid_mesh(-1.0, 1.0, 3, 4), config.t_final,
+                               gamma=config.gamma, options=EXACT_SOLVER)
+    w_lin_ref = np.stack([QuadraticBasis(4).weights_from_P(P) for P in game(lin.t)])
+    metrics["lin_weight_error_max"] = float(np.max(np.abs(lin.weights - w_lin_ref)))
+    arrays.update({"lin_t": lin.t, "lin_weights": lin.weights, "lin_weights_game": w_lin_ref})
     for tag, cost in (("unc", QuadraticCost(Q, np.eye(1))),
                       ("con", TanhSaturatedCost(Q, np.eye(1), [config.u_bound]))):
         res = solve_finite_horizon(system, cost, basis, mesh, config.t_final, gamma=config.gamma,
                                    options=config.solver)
         traj, ratio = _closed_loop(res, system, cost, config, d_of)
+        V_held, t_held = held_out_states(res, config.solver)
+        rel_game = relative_residual(
+            riccati_value_residual(system, cost, A, B, game, E=E, gamma=config.gamma), cost,
+            V_held, t_held)
+        metrics[f"{tag}_hjb_residual_relative_game_riccati"] = rel_game
+        metrics[f"{tag}_hjb_residual_ratio_to_game_riccati"] = float(
+            res.stats["hjb_residual_relative"] / rel_game)
         late = traj.t >= 1.0
         metrics.update({
             f"{tag}_attenuation_max": float(np.max(ratio[late])),
@@ -102,39 +133,87 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "unconstrained, 10 constrained) come from an unknown x0 and d(t) and are not checked",
         "quadratic_weights_rel_diff_game_riccati compares the degree-2 weights at t0 with the "
         "game Riccati DE of the linearization (same gamma): a consistency figure, no check",
+        "HJI residual on the solver's held-out states, relative to rms h^T h: NN "
+        f"{metrics['unc_hjb_residual_relative']:.3g} (unconstrained), "
+        f"{metrics['con_hjb_residual_relative']:.3g} (|u| <= {config.u_bound:g}); the game "
+        "Riccati value of the linearization "
+        f"{metrics['unc_hjb_residual_relative_game_riccati']:.3g} and "
+        f"{metrics['con_hjb_residual_relative_game_riccati']:.3g} (baseline)",
+        "exact check: the HJI weight ODE on the linearization with the quadratic basis equals "
+        f"the game Riccati DE to {metrics['lin_weight_error_max']:.2g}",
     ]
     return Result(metrics=metrics, arrays=arrays, notes=notes)
 
 
 def plot(result: Result) -> dict:
-    from adpkit.plots import lines_with_references
+    from adpkit.plots import REFERENCE_STYLE, line_styles, match_with_error, pyplot
 
+    plt = pyplot()
     a = result.arrays
     figs = {}
+    names = QuadraticBasis(4).feature_names
+    figs["hji_ode_vs_game_riccati"] = match_with_error(
+        a["lin_t"], a["lin_weights"], a["lin_weights_game"], names, xlabel="t [-]",
+        ylabel="weight [-]", reference_label="game Riccati DE",
+        title="HJI weight ODE on the linearization vs the game Riccati DE")
     for tag, nums, title in (("unc", (9, 10, 11, 12), "unconstrained"),
                              ("con", (21, 22, 23, 24), "|u| <= 2")):
         t = a[f"{tag}_traj_t"]
         X = a[f"{tag}_states"]
-        figs[f"fig{nums[0]}_{tag}_positions"] = lines_with_references(
-            t, X[:, [0, 2]], ["r", "theta"], title=f"Fig. {nums[0]}: r, theta ({title})",
-            xlabel="t")
-        figs[f"fig{nums[1]}_{tag}_velocities"] = lines_with_references(
-            t, X[:, [1, 3]], ["r'", "theta'"], title=f"Fig. {nums[1]}: velocities ({title})",
-            xlabel="t")
-        figs[f"fig{nums[2]}_{tag}_control"] = lines_with_references(
-            t, a[f"{tag}_inputs"], ["u"], title=f"Fig. {nums[2]}: control ({title})", xlabel="t")
-        figs[f"fig{nums[3]}_{tag}_attenuation"] = lines_with_references(
-            t, a[f"{tag}_ratio"], ["int z'z / int d'd"], references=[100.0],
-            title=f"Fig. {nums[3]}: attenuation (gamma^2 dashed, {title})", xlabel="t")
+        for num, key, cols, labels, what in (
+            (nums[0], f"fig{nums[0]}_{tag}_positions", [0, 2], ["r", "theta"], "r, theta"),
+            (nums[1], f"fig{nums[1]}_{tag}_velocities", [1, 3], ["r'", "theta'"], "velocities"),
+        ):
+            fig, ax = plt.subplots(figsize=(6, 4))
+            for j, label, st in zip(cols, labels, line_styles(2), strict=True):
+                ax.plot(t, X[:, j], label=label, **st)
+            ax.set(title=f"Fig. {num}: {what} ({title})", xlabel="t [-]",
+                   ylabel=f"{what} [-]")
+            ax.legend(fontsize=8)
+            ax.grid(alpha=0.3)
+            fig.tight_layout()
+            figs[key] = fig
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.plot(t, a[f"{tag}_inputs"][:, 0], label="u")
+        if tag == "con":
+            for sgn in (1.0, -1.0):
+                ax.axhline(2.0 * sgn, **(REFERENCE_STYLE | {"label": "|u| <= 2" if sgn > 0
+                                                            else None}))
+        ax.set(title=f"Fig. {nums[2]}: control ({title})", xlabel="t [-]", ylabel="u [-]")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        figs[f"fig{nums[2]}_{tag}_control"] = fig
+        fig, ax = plt.subplots(figsize=(6, 4))
+        ax.plot(t, a[f"{tag}_ratio"], label="int z'z / int d'd")
+        ax.axhline(100.0, **(REFERENCE_STYLE | {"label": "gamma^2"}))
+        ax.set_yscale("log")
+        ax.set(title=f"Fig. {nums[3]}: attenuation ({title})", xlabel="t [-]",
+               ylabel="attenuation ratio [-]")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3, which="both")
+        fig.tight_layout()
+        figs[f"fig{nums[3]}_{tag}_attenuation"] = fig
     return figs
 
 
 def checks(config: Config) -> list[Check]:
     g2 = config.gamma**2
+    dissipation = ("S1-06/S1-08: the HJI solution V >= 0 with V(x, tf) = 0 gives int z'z <= "
+                   "gamma^2 int d'd from x0 = 0 (dissipation inequality); gamma = 10 DECODED")
     return [
-        Check("unc_attenuation_max", g2, 0.0, "le", source="S1-08: attenuation below gamma^2"),
-        Check("con_attenuation_max", g2, 0.0, "le", source="S1-08: attenuation below gamma^2"),
-        Check("u_bound_margin", 0.0, 0.0, "ge", source="S1-09c: |u| <= 2 (tier C4)"),
+        Check("unc_attenuation_max", g2, 0.0, "le", basis="theory", source=dissipation),
+        Check("con_attenuation_max", g2, 0.0, "le", basis="theory", source=dissipation),
+        Check("lin_weight_error_max", 0.0, 1e-8, "abs", basis="oracle",
+              source="the HJI weight ODE with the quadratic basis on the linearization is the "
+                     "game Riccati DE (S1-06 ghat ghat^T); both integrated by DOP853 at rtol = "
+                     "atol = 1e-12, so 1e-8 as tier C2"),
+        Check("unc_hjb_residual_ratio_to_game_riccati", 1.0, 0.0, "le", basis="baseline",
+              source="NN HJI residual on the solver's held-out states and times no larger than "
+                     "that of the game Riccati value x^T P(t) x of the linearization (in the "
+                     "basis's span), computed in the run"),
+        Check("con_hjb_residual_ratio_to_game_riccati", 1.0, 0.0, "le", basis="baseline",
+              source="as unconstrained, with the tanh W(u) and |u| <= 2 in both Hamiltonians"),
     ]
 
 
@@ -143,4 +222,24 @@ EXPERIMENT = register(Experiment(
     description="S1-08 RTAC finite-horizon H-infinity (HJI) NN controller, with |u| <= 2",
     config_type=Config, run=run, plot=plot, checks=checks,
     quick={"mesh_per_axis": 5, "t_final": 30.0, "n_samples": 601},
+    source="Cheng & Lewis, finite-horizon H-infinity by NN least squares, deck 001 slides "
+           "29-43 and 48-50, 61 (S1-06, S1-08, S1-09c; Figs. 9-12, 21-24); RTAC of Bupp, "
+           "Bernstein & Coppola 1998",
+    published=(
+        Published("attenuation ratio, unconstrained (x0, d(t) UNKNOWN: not these inputs)",
+                  "about 16", "S1-08 Fig. 12", "unc_attenuation_max"),
+        Published("attenuation ratio, |u| <= 2 (x0, d(t) UNKNOWN: not these inputs)",
+                  "at most about 10", "S1-09c Fig. 24", "con_attenuation_max"),
+        Published("|u|, unconstrained (x0, d(t) UNKNOWN)", "within about 0.6", "S1-08 Fig. 11",
+                  "unc_max_abs_u"),
+        Published("|u|, constrained (x0, d(t) UNKNOWN)", "within 0.5", "S1-09c Fig. 23",
+                  "con_max_abs_u"),
+        Published("r and theta, unconstrained (x0, d(t) UNKNOWN)", "within ±3",
+                  "S1-08 Fig. 9"),
+        Published("gamma", "10", "S1-08 (DECODED)"),
+    ),
+    gaps=(
+        Gap("lin_weight_error_max", "game Riccati DE of the linearization (DOP853, rtol 1e-12), "
+            "quadratic basis"),
+    ),
 ))
