@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from scipy.integrate import quad
+from scipy.optimize import minimize_scalar
 
 from adpkit.costs import TanhSaturatedCost
 from adpkit.errors import InvalidParameterError, NotPositiveDefiniteError, ShapeError
@@ -41,18 +42,42 @@ def test_closed_form_equals_the_integral_and_supremum():
 
 
 @pytest.mark.parametrize("name", sorted(BOUNDS))
-def test_C4_greedy_control_never_exceeds_bounds(name, rng):
+def test_C4_greedy_control_is_the_bounded_minimizer(name, rng):
+    """The greedy control minimizes dV^T g u + W(u) over the box |u_i| < a_i: compared with a
+    bounded scalar minimization of each (separable, R diagonal) component, written here, from
+    mild to fully saturating gradients. (|u| <= a alone would hold by construction of tanh.)"""
     a = np.array(BOUNDS[name])
-    cost = TanhSaturatedCost(np.eye(3), np.eye(a.size), a)
-    g = rng.standard_normal((200, 3, a.size))
-    dV = rng.standard_normal((200, 3)) * 10.0 ** rng.uniform(-3, 6, size=(200, 1))
+    m = a.size
+    R = np.diag(rng.uniform(0.5, 2.0, m))
+    cost = TanhSaturatedCost(np.eye(3), R, a)
+    g = rng.standard_normal((60, 3, m))
+    dV = rng.standard_normal((60, 3)) * 10.0 ** rng.uniform(-3, 3, size=(60, 1))
     u = cost.greedy_control(g, dV)
-    assert np.all(np.abs(u) <= a)
-    assert np.all(np.isfinite(cost.input_cost(u)))
+    c = np.einsum("bnm,bn->bm", g, dV)  # the linear coefficient g^T dV of u
+    r = np.diag(R)
+    for b in range(60):
+        for i in range(m):
+            def h(v, b=b, i=i):
+                if abs(v) >= a[i]:  # the limit of eq. (22) at the bound: 2 r a^2 ln 2
+                    return c[b, i] * v + 2 * r[i] * a[i] ** 2 * np.log(2.0)
+                w = 2 * r[i] * a[i] * (v * np.arctanh(v / a[i])
+                                       + 0.5 * a[i] * np.log1p(-((v / a[i]) ** 2)))
+                return c[b, i] * v + w
+            ref = minimize_scalar(h, bounds=(-a[i], a[i]), method="bounded",
+                                  options={"xatol": 1e-12 * a[i]})
+            assert abs(u[b, i] - ref.x) <= 1e-5 * a[i], (b, i, u[b, i], ref.x)
+            assert h(u[b, i]) <= ref.fun + 1e-9 * (1 + abs(ref.fun))  # rounding near a
+    # strongly saturating gradients: |u_i| is at its bound to rounding, W(u) stays finite
+    big = cost.greedy_control(g, dV * 1e6)
+    sat = np.abs(c) * 1e6 / (2 * r * a) > 40  # tanh = 1 to rounding there
+    assert sat.mean() > 0.9
+    np.testing.assert_allclose(np.abs(big[sat]), np.broadcast_to(a, big.shape)[sat], rtol=1e-12)
+    np.testing.assert_array_equal(np.sign(big[sat]), -np.sign(c[sat]))
+    assert np.all(np.isfinite(cost.input_cost(big)))
     # u minimizes dV^T g u + W(u): the stationarity condition dW/du = -g^T dV holds off saturation
     inner = np.abs(u) < 0.999 * a
     with np.errstate(divide="ignore"):  # dW/du = inf where tanh rounded to exactly 1
-        grad = cost.input_cost_gradient(u) + np.einsum("bnm,bn->bm", g, dV)
+        grad = cost.input_cost_gradient(u) + c
     assert np.max(np.abs(grad[inner])) < 1e-8 * max(1.0, np.abs(dV).max())
 
 

@@ -224,7 +224,7 @@ def plot(result: Result) -> dict:
             "label": "unconstrained CARE (dashed)" if j == 0 else None}))
     ax.set(title="Fig. 15: NN weights (constrained) and the unconstrained CARE weights",
            xlabel="t [s]", ylabel="weight [-]")
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, ncol=2, loc="center right")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     figs["fig15_weights"] = fig

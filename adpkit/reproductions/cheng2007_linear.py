@@ -83,6 +83,7 @@ def plot(result: Result) -> dict:
                           [f"w{j + 1}: {name} (NN ODE)" for j, name in enumerate(FEATURES)],
                           xlabel="t [s]", ylabel="weight [-]", reference_label="Riccati DE",
                           title="Fig. 1: NN weights vs the Riccati DE [P11, 2 P12, P22]")
+    f1.axes[1].set_ylim(bottom=1e-16)  # both are exactly 0 at tf: keep the panel readable
     figs = {"fig1_weights": f1}
     for key, data, names, what, n in (("fig2_states", a["states"], ["x1", "x2"], "state", 2),
                                       ("fig3_controls", a["inputs"], ["u1", "u2"], "control", 3)):

@@ -156,6 +156,7 @@ def plot(result: Result) -> dict:
         a["lin_t"], a["lin_weights"], a["lin_weights_game"], names, xlabel="t [-]",
         ylabel="weight [-]", reference_label="game Riccati DE",
         title="HJI weight ODE on the linearization vs the game Riccati DE")
+    figs["hji_ode_vs_game_riccati"].axes[1].set_ylim(bottom=1e-16)  # both exactly 0 at tf
     for tag, nums, title in (("unc", (9, 10, 11, 12), "unconstrained"),
                              ("con", (21, 22, 23, 24), "|u| <= 2")):
         t = a[f"{tag}_traj_t"]

@@ -12,7 +12,16 @@ def test_quick_metrics(quick_run):
     assert m["lq_P_error"] < 1e-9
     # the pole-placement u0's closed loop has an L2 gain above gamma: its inner loop must fail
     assert m["pp_u0_closed_loop_hinf_norm"] > 10.0 > m["lqr_u0_closed_loop_hinf_norm"]
-    assert m["con_max_abs_u"] <= 2.0
+    # the 45-term values fit the nonlinear HJI far better than the game-ARE value x^T P x
+    assert m["nl_hji_residual_ratio_to_game_are"] < 0.2
+    assert m["con_hji_residual_ratio_to_game_are"] < 0.2
+    # the learned LQ saddle gains (published beside S1-08's) are the game ARE's
+    from adpkit.reproductions.abukhalaf2006_hinf_pi import PRINTED_D, PRINTED_U
+
+    u = np.array([m[f"lq_u_gain_{i}"] for i in range(1, 5)])
+    d = np.array([m[f"lq_d_gain_{i}"] for i in range(1, 5)])
+    np.testing.assert_allclose(u, PRINTED_U, atol=5e-5)
+    np.testing.assert_allclose(d, PRINTED_D, atol=5e-5)
 
 
 def test_deterministic():

@@ -21,7 +21,7 @@ from adpkit.errors import (
 )
 from adpkit.oracles.game import game_care
 from adpkit.oracles.riccati import care
-from adpkit.solvers.hinf_pi import HinfPIOptions, hinf_policy_iteration, hji_residual
+from adpkit.solvers.hinf_pi import HinfPIOptions, hinf_policy_iteration
 from adpkit.systems.linear import ContinuousLinearSystem
 from adpkit.systems.rtac import RTAC
 
@@ -143,27 +143,54 @@ def test_constrained_tanh_cost_with_wide_bound_matches_game_are(rtac_lin):
     np.testing.assert_allclose(P, game_care(A, B, E, Q, R, GAMMA).P, rtol=0, atol=2e-3)
 
 
-def test_constrained_bound_respected_and_hji_small():
-    """Tight bound |u| <= 0.5 on a 2-state linear game: |u| < 0.5 everywhere; the HJI residual
-    at held-out states is small relative to the value."""
+def _hji_residual_from_value(value, xs, A, B, E, a, gamma, h=1e-5):
+    """The HJI residual of a value function, written out here independently of the library:
+    dV/dx by central differences of ``value``, the plant xdot = A x + B u + E d, h^T h = |x|^2,
+    the saddle point u = -a tanh(B^T dV/dx / (2a)) (R = 1, eq. 23), d = E^T dV/dx / (2 gamma^2),
+    and the closed form W(u) = 2 a [u atanh(u/a) + a/2 ln(1 - u^2/a^2)] of eq. (22)."""
+    dV = np.stack([(value(xs + h * e) - value(xs - h * e)) / (2 * h) for e in np.eye(2)],
+                  axis=-1)
+    u = -a * np.tanh(dV @ B / (2 * a))
+    d = dV @ E / (2 * gamma**2)
+    W = (2 * a * (u * np.arctanh(u / a) + 0.5 * a * np.log1p(-((u / a) ** 2))))[:, 0]
+    H = (np.sum(dV * (xs @ A.T + u @ B.T + d @ E.T), axis=1) + np.sum(xs**2, axis=1) + W
+         - gamma**2 * np.sum(d**2, axis=1))
+    return H, u
+
+
+def test_constrained_hji_residual_checked_independently_and_saturation_active():
+    """Tight bound |u| <= 0.5 on a 2-state linear game. The HJI residual is recomputed in the
+    test from the returned value alone (_hji_residual_from_value): at held-out states it is
+    far below that of the unconstrained game-ARE value x^T P x (the baseline the basis can
+    represent), it equals the solver's own residual at its evaluation states, the policy is the
+    saturated saddle control of the value, and it saturates where the game-ARE control would
+    be twice the bound."""
     A = np.array([[0.0, 1.0], [-1.0, -0.2]])
     B = np.array([[0.0], [1.0]])
     E = np.array([[0.0], [0.5]])
+    a, gamma = 0.5, 5.0
     system = ContinuousLinearSystem(A, B, E)
-    cost = TanhSaturatedCost(np.eye(2), np.eye(1), [0.5])
+    cost = TanhSaturatedCost(np.eye(2), np.eye(1), [a])
     basis = PolynomialBasis(2, (2, 4, 6))
     res = hinf_policy_iteration(
-        system, cost, basis, 5.0, lambda x: -0.5 * np.tanh(x[..., 1:2]),
+        system, cost, basis, gamma, lambda x: -0.5 * np.tanh(x[..., 1:2]),
         options=HinfPIOptions(region=1.5, n_mesh=600), rng=0,
     )
     assert res.converged
     xs = np.random.default_rng(3).uniform(-1.5, 1.5, (500, 2))
-    assert np.max(np.abs(res.policy(xs))) < 0.5
-    assert res.stats["hji_residual"] < 2e-2 * np.max(res.value(res.eval_states))
-    np.testing.assert_allclose(
-        res.stats["hji_residual"],
-        hji_residual(system, cost, basis, res.weights, 5.0, res.eval_states),
-    )
+    H, u = _hji_residual_from_value(res.value, xs, A, B, E, a, gamma)
+    are = game_care(A, B, E, np.eye(2), np.eye(1), gamma)
+    H_are, _ = _hji_residual_from_value(
+        lambda x: np.einsum("bi,ij,bj->b", x, are.P, x), xs, A, B, E, a, gamma)
+    assert np.max(np.abs(H)) < 0.1 * np.max(np.abs(H_are))  # measured 0.016
+    # the solver's residual (max over its evaluation states) is the same quantity
+    H_eval, _ = _hji_residual_from_value(res.value, res.eval_states, A, B, E, a, gamma)
+    np.testing.assert_allclose(res.stats["hji_residual"], np.max(np.abs(H_eval)), rtol=1e-6)
+    np.testing.assert_allclose(res.policy(xs), u, atol=1e-7)
+    # saturation is active where it should be: where -K x of the game ARE exceeds 2 a
+    wide = np.abs(xs @ are.K.T)[:, 0] > 2 * a
+    assert wide.sum() > 50
+    assert np.min(np.abs(res.policy(xs[wide]))) > 0.9 * a
 
 
 def test_rtac_nonlinear_quadratic_part_near_origin():
