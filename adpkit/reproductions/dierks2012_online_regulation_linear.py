@@ -2,7 +2,8 @@
 
 x+ = [[0, -0.8], [0.8, 1.8]] x + [0, -1]^T u, Q = I, R = 1; 15-term even critic, 12-term odd
 actor, alpha_c = 1e-6, alpha_a = 0.1, actor starting at u0 = [0.5, 1.4] x. Learned weights are
-compared with the DARE (Tier B1/B2).
+compared with the DARE (Tier B1/B2), each bound judged per seed and required on >= 90 % of the
+seeds (3 in quick mode, 30 in full mode): x0 and the resets are random draws.
 """
 
 from __future__ import annotations

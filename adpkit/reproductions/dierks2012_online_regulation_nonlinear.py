@@ -28,13 +28,17 @@ in every run, ``x1sq_*`` metrics and the figure ``x1sq_drift``):
 * With j = L (26) solves the last 15 TD equations exactly (a truncated pseudo-inverse): there
   is no averaging, every window refits the weights. x1+ = x1 x2 collapses x1 within a step or
   two of each reset, so the x1^2 row of X_k is small and the x1^2 row of the pseudo-inverse is
-  large (its gain ~55 times that of x2^2): the window's share of c x1^2 x2 (c x2 at the reset
+  large (its norm 30-55 times that of x2^2): the window's share of c x1^2 x2 (c x2 at the reset
   state, an x1^2 coefficient of rms c h / sqrt(3) = 0.81 over the box |x2| <= h = 0.5) moves
   the x1^2 weight from window to window; in ~1-2 % of the windows x1 is so small that the
   cutoff drops the x1^2 direction altogether (a weight near 0).
 * The same windows, given the TD targets of the closed-form V2 + V3 instead of the data,
   reproduce the x1^2 weight's fluctuation (correlation ~0.5-0.85) and most of its bias; given
-  V2 alone they recover P11 to ~1e-4 in the median window.
+  V2 alone they recover P11 to ~1e-4 in the median window. (A one-off trial, not run here: a
+  critic with the odd degrees too, degrees 2-6, L = j = 25, brings the time-averaged x1^2
+  weight of 4 learners to 0.99-1.06, so the bias is the basis; its per-step std stays 0.4-0.8,
+  so the fluctuation is the exact j = L refit amplifying whatever misfit is left through the
+  weakly excited x1 directions.)
 * The implementation is checked separately: (26) recomputed from the recorded history with
   numpy's pinv matches the learner to ~1e-12, and on example 1 (value in the span) the same
   code holds the x1^2 weight to ~1e-5 over the last 1000 steps
@@ -50,6 +54,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -444,8 +449,9 @@ def plot(result: Result) -> dict:
     figs["states_control"] = fig
 
     fig, axs = plt.subplots(3, 1, figsize=(6.4, 7), sharex=True, layout="constrained")
-    styles = {"online": {"color": "tab:blue", "marker": "o", "ms": 6},
-              "u0": {"color": "tab:orange", "marker": "s", "mfc": "none"}}
+    styles: dict[str, dict[str, Any]] = {
+        "online": {"color": "tab:blue", "marker": "o", "ms": 6},
+        "u0": {"color": "tab:orange", "marker": "s", "mfc": "none"}}
     for name in ("online", "u0", "hdp"):
         kk = np.arange(len(a[f"traj_{name}"]))
         series = [a[f"traj_{name}"][:, 0], a[f"traj_{name}"][:, 1], a[f"u_{name}"]]
@@ -500,9 +506,10 @@ def checks(config: Config) -> list[Check]:
             "S0-06: the weights stay bounded (no learner diverges); per seed no learner of the "
             f"batch may diverge (a diverged one is frozen and reported); {rate}")),
         Check("hdp_p_lin_error", 0.0, 0.01, "abs", basis="precision", source=(
-            "S0-05b reference: the quadratic part of the HDP critic (known f, g, symmetric "
-            "grid: V*'s cubic term is orthogonal to the even basis there) against the "
-            "linearized DARE, within seed-spec B1's ±0.01 for quadratic weights")),
+            "S0-05b reference: the quadratic part of the HDP critic (known f, g, on a grid "
+            "symmetric under x -> -x, where the odd cubic term of V* is orthogonal to the even "
+            "features) against the linearized DARE, within seed-spec B1's ±0.01 for quadratic "
+            "critic weights (the accuracy the published learner reaches on example 1)")),
         Check("hdp_converged", 1.0, 0.0, "true", basis="oracle", source=(
             "the HDP baseline's own stopping rule (weight change below its tolerance) is met; "
             "otherwise it is no reference")),
