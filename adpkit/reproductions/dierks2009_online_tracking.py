@@ -249,7 +249,9 @@ def checks(config: Config) -> list[Check]:
             f"linearized along x_d, Q_e = R_e = I); {window}. Per seed the learned tracker "
             f"costs at most {LQ_FACTOR:g} x the LQ tracker, i.e. its excess over the known-model "
             "optimum is at most that optimum's own cost (S0-07 claims near-optimal tracking "
-            f"without a number); must hold on >= {PASS_RATE:.0%} of the seeds (random sigmoid "
+            "without a number: the factor is adpkit's reading of 'near-optimal', not the "
+            "source's, and the learned tracker also stays above known feedforward + 0.1 e, "
+            f"see the notes); must hold on >= {PASS_RATE:.0%} of the seeds (random sigmoid "
             "input weights and noise)")),
         Check("cost_gap_closed", 0.5, 0.0, "ge", basis="baseline", source=(
             "baselines computed in the run on the same noise: the initial controller u = 0.1 e "
