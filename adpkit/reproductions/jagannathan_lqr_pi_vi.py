@@ -14,13 +14,14 @@ numbers for the iterations themselves, so the iteration counts are checked again
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from adpkit.bases import QuadraticBasis
 from adpkit.costs import QuadraticCost
 from adpkit.oracles import dare, spectral_radius
-from adpkit.reproductions.base import Check, Experiment, Result, register
+from adpkit.reproductions.base import Check, Experiment, Gap, Published, Result, register
 from adpkit.solvers.lqr import (
     Exploration,
     LQROptions,
@@ -115,6 +116,9 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "dare_K1_abs": float(abs(ref.K[0, 0])),
         "dare_K2_abs": float(abs(ref.K[0, 1])),
         "u0_spectral_radius": spectral_radius(system.A - system.B @ K0),
+        # added for issue 10: the oracle's own error and the DARE closed loop of S0-02
+        "dare_relative_residual": float(ref.relative_residual),
+        "dare_spectral_radius": float(np.max(np.abs(ref.closed_loop_eigenvalues))),
     }
     arrays: dict[str, np.ndarray] = {"p_dare": p_ref, "K_dare": ref.K[0]}
     for name, res in results.items():
@@ -151,67 +155,139 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     return Result(metrics=metrics, arrays=arrays, notes=notes)
 
 
+def _iterates_with_error(top: Any, low: Any, result: Result, key: str, i: int,
+                         reference: float, transform: Any = None) -> None:
+    """Entry ``i`` of every algorithm's ``key`` history (markers: iterations are discrete)
+    with the DARE value dashed on top, and |entry - DARE| on a log axis below."""
+    from matplotlib.ticker import MaxNLocator
+
+    from adpkit.plots import REFERENCE_STYLE
+
+    for name in ALGORITHMS:
+        h = result.arrays[f"{name}_{key}"][:, i]
+        h = np.abs(h) if transform == "abs" else h
+        j = np.arange(1, len(h) + 1) if key == "p_history" else np.arange(len(h))
+        st = STYLE[name]
+        top.plot(j, h, marker=st["marker"], ms=st["ms"], ls="", mfc="none",
+                 label=LABELS[name])
+        low.semilogy(j, np.maximum(np.abs(h - reference), 1e-17), marker=st["marker"],
+                     ms=st["ms"] * 0.8, ls="", mfc="none")
+    top.axhline(reference, **(REFERENCE_STYLE | {"label": "DARE"}))
+    low.axhline(1e-8, color="0.4", ls=":", lw=1.0, label="A6 tolerance 1e-8")
+    low.set_ylim(1e-17, None)
+    top.grid(alpha=0.3)
+    low.grid(alpha=0.3, which="both")
+    low.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
 def plot(result: Result) -> dict:
-    from adpkit.plots import pyplot
+    from adpkit.plots import REFERENCE_STYLE, pyplot
 
     plt = pyplot()
     figs = {}
     p_ref, K_ref = result.arrays["p_dare"], np.abs(result.arrays["K_dare"])
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
-    for i, (ax, title) in enumerate(zip(axes, ("P11", "2 P12", "P22"), strict=True)):
-        for name in ALGORITHMS:
-            h = result.arrays[f"{name}_p_history"]
-            ax.plot(np.arange(1, len(h) + 1), h[:, i], label=LABELS[name], **STYLE[name])
-        ax.axhline(p_ref[i], color="k", ls="--", lw=1.0, label="DARE")
-        ax.set_title(f"critic weight {title}")
-        ax.set_xlabel("iteration")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+    names = QuadraticBasis(2).feature_names
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex="col",
+                             gridspec_kw={"height_ratios": [2, 1]})
+    for i, (title, feat) in enumerate(zip(("P11", "2 P12", "P22"), names, strict=True)):
+        _iterates_with_error(axes[0, i], axes[1, i], result, "p_history", i, float(p_ref[i]))
+        axes[0, i].set_title(f"critic weight of {feat} ({title})")
+        axes[0, i].set_ylabel(f"{title} [-]")
+        axes[1, i].set_ylabel(f"|{title} - DARE| [-]")
+        axes[1, i].set_xlabel("iteration j [-]")
+    axes[0, 0].legend(fontsize=7)
+    axes[1, 0].legend(fontsize=7)
+    fig.suptitle("Critic weights p_j = [P11, 2 P12, P22] of the six solvers (dashed: DARE)")
     fig.tight_layout()
     figs["P_entries"] = fig
-    fig, axes = plt.subplots(1, 2, figsize=(9, 4))
-    for i, ax in enumerate(axes):
-        for name in ALGORITHMS:
-            h = np.abs(result.arrays[f"{name}_K_history"])
-            ax.plot(np.arange(len(h)), h[:, i], label=LABELS[name], **STYLE[name])
-        ax.axhline(K_ref[i], color="k", ls="--", lw=1.0, label="DARE")
-        ax.set_title(f"|K{i + 1}| (u = [|K1|, |K2|] x)")
-        ax.set_xlabel("iteration")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+    fig, axes = plt.subplots(2, 2, figsize=(9, 6.5), sharex="col",
+                             gridspec_kw={"height_ratios": [2, 1]})
+    for i in range(2):
+        _iterates_with_error(axes[0, i], axes[1, i], result, "K_history", i, float(K_ref[i]),
+                             transform="abs")
+        axes[0, i].set_title(f"gain |K{i + 1}| (u = [|K1|, |K2|] x)")
+        axes[0, i].set_ylabel(f"|K{i + 1}| [-]")
+        axes[1, i].set_ylabel(f"||K{i + 1}| - DARE| [-]")
+        axes[1, i].set_xlabel("iteration j [-]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Gains K_j of the six solvers (j = 0: K0 of u0; dashed: DARE)")
     fig.tight_layout()
     figs["K_entries"] = fig
     fig, ax = plt.subplots(figsize=(6, 4))
     for name in ALGORITHMS:
         e = np.maximum(result.arrays[f"{name}_rel_error_history"], 1e-17)
-        ax.semilogy(np.arange(1, len(e) + 1), e, label=LABELS[name], **STYLE[name])
-    ax.axhline(A6_TOL, color="k", ls="--", lw=1.0, label="A6 tolerance 1e-8")
-    ax.set_xlabel("iteration")
-    ax.set_ylabel("|P_j - P_dare| / |P_dare|")
+        st = STYLE[name]
+        ax.semilogy(np.arange(1, len(e) + 1), e, marker=st["marker"], ms=st["ms"], ls="",
+                    mfc="none", label=LABELS[name])
+    ax.axhline(A6_TOL, **(REFERENCE_STYLE | {"label": "A6 tolerance 1e-8"}))
+    ax.set_xlabel("iteration j [-]")
+    ax.set_ylabel("|P_j - P_dare|_F / |P_dare|_F [-]")
+    ax.set_title("Relative error of the value iterates")
     ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+    ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     figs["P_error"] = fig
     return figs
 
 
+#: the solvers whose answer depends on the random data (judged by pass rate over seeds)
+DATA_ALGORITHMS = ("pi_data", "vi_data", "actor_critic", "q_learning")
+_SPEC = "seed-spec section VI"
+_EXACT_DATA = (
+    "noise-free data: the least-squares evaluation equations (17)/(19) are solved exactly for "
+    "any full-rank draw of samples (theory), so every seed must pass (pass rate 1)"
+)
+
+
 def checks(config: Config) -> list[Check]:
+    precision = "precision"
     out = [
-        Check("dare_P11", 1.5063, 5e-5, "abs", source="seed-spec A1"),
-        Check("dare_2P12", 2.0098, 5e-5, "abs", source="seed-spec A1"),
-        Check("dare_P22", 3.7879, 5e-5, "abs", source="seed-spec A1"),
-        Check("dare_K1_abs", 0.632911, 1e-6, "abs", source="seed-spec A2"),
-        Check("dare_K2_abs", 1.256141, 1e-6, "abs", source="seed-spec A2"),
-        Check("u0_spectral_radius", 0.4899, 1e-4, "abs", source="seed-spec A4"),
-        Check("pi_model_iters_to_1e-8", 6, 0.0, "le", source="seed-spec A6 (PI <= 6 iterations)"),
-        Check("pi_data_iters_to_1e-8", 6, 0.0, "le", source="seed-spec A6 (PI <= 6 iterations)"),
-        Check("vi_model_iters_to_1e-8", 20, 0.0, "le", source="seed-spec A6 (VI <= 20 iterations)"),
-        Check("vi_data_iters_to_1e-8", 20, 0.0, "le", source="seed-spec A6 (VI <= 20 iterations)"),
+        Check("dare_P11", 1.5063, 5e-5, "abs", basis=precision,
+              source=f"{_SPEC} A1: 1.5063 printed to 4 decimals; tolerance half a unit of the "
+              "last digit (A1's 5e-5)"),
+        Check("dare_2P12", 2.0098, 5e-5, "abs", basis=precision,
+              source=f"{_SPEC} A1: 2.0098 printed to 4 decimals; A1's 5e-5"),
+        Check("dare_P22", 3.7879, 5e-5, "abs", basis=precision,
+              source=f"{_SPEC} A1: 3.7879 printed to 4 decimals; A1's 5e-5"),
+        Check("dare_K1_abs", 0.632911, 1e-6, "abs", basis=precision,
+              source=f"{_SPEC} A2: 0.632911 printed to 6 decimals; A2's 1e-6 (the slide's "
+              "0.6239 is a typo, S0-06 / IV)"),
+        Check("dare_K2_abs", 1.256141, 1e-6, "abs", basis=precision,
+              source=f"{_SPEC} A2: 1.256141 printed to 6 decimals; A2's 1e-6"),
+        Check("u0_spectral_radius", 0.4899, 1e-4, "abs", basis=precision,
+              source=f"{_SPEC} A4: 0.4899 printed to 4 decimals; A4's 1e-4"),
+        Check("dare_spectral_radius", 0.3656, 5e-5, "abs", basis=precision,
+              source="seed-spec S0-02: DARE closed-loop spectral radius 0.3656 printed to 4 "
+              "decimals; half a unit of the last digit"),
+        Check("dare_relative_residual", 0.0, 1e-12, "le", basis="oracle",
+              source="the oracle's own error: relative DARE residual at double precision "
+              "(~1e-16 expected; 1e-12 leaves 4 digits for conditioning), so that the 1e-8 "
+              "checks below measure the solvers, not the oracle"),
     ]
+    pi_rate = ("theory: Hewer's PI converges quadratically from an admissible K0, so 6 steps "
+               "take an O(1) error below 1e-8; seed-spec A6 bound PI <= 6")
+    vi_rate = ("theory: VI from P0 = 0 converges linearly, error ~ rho(A - B K*)^(2j) = "
+               "0.3656^(2j), so 1e-8 takes about 9 steps plus a transient; seed-spec A6 bound "
+               "VI <= 20")
+    for name, bound, why in (("pi_model", 6, pi_rate), ("pi_data", 6, pi_rate),
+                             ("vi_model", 20, vi_rate), ("vi_data", 20, vi_rate)):
+        data = name in DATA_ALGORITHMS
+        out.append(Check(f"{name}_iters_to_1e-8", bound, 0.0, "le",
+                         basis="pass_rate" if data else "theory",
+                         pass_rate=1.0 if data else None,
+                         source=why + (f"; {_EXACT_DATA}" if data else "")))
     for name in ALGORITHMS:
-        src = "seed-spec A6" if name[:2] in ("pi", "vi") else "issue 2 (DARE, 1e-8 relative)"
-        out.append(Check(f"{name}_P_rel_error", 0.0, A6_TOL, "le", source=src))
-        out.append(Check(f"{name}_K_error", 0.0, 1e-8, "le", source=f"{src}, gain"))
+        data = name in DATA_ALGORITHMS
+        spec = ("seed-spec A6 (1e-8 relative)" if name[:2] in ("pi", "vi")
+                else "issue 2 (the A6 tolerance 1e-8 for the TD and Q-learning solvers)")
+        oracle = ("reference: the DARE (oracle error: dare_relative_residual ~1e-16); the "
+                  "solvers stop at relative change 1e-12, so 1e-8 is 1e4 above where they stop "
+                  "and 1e8 above the oracle")
+        why = f"{spec}; {oracle}" + (f"; {_EXACT_DATA}" if data else "")
+        kw: dict[str, Any] = ({"basis": "pass_rate", "pass_rate": 1.0} if data
+                              else {"basis": "oracle"})
+        out.append(Check(f"{name}_P_rel_error", 0.0, A6_TOL, "le", source=why, **kw))
+        out.append(Check(f"{name}_K_error", 0.0, 1e-8, "le", source=f"{why} (gain)", **kw))
     return out
 
 
@@ -225,5 +301,32 @@ EXPERIMENT = register(
         plot=plot,
         checks=checks,
         quick={"lqr.samples_per_iter": 10},
+        source="Jagannathan, CDC 2011 workshop deck (deck 000), slides 8-16 (DT LQR by PI/VI, "
+        "S0-02) on online example 1 (slides 34-43, S0-06); seed-spec checks A1, A2, A4, A6",
+        published=(
+            Published("DARE V* weight P11", "1.5063", "seed-spec A1 (S0-02/S0-06)",
+                      "dare_P11"),
+            Published("DARE V* weight 2 P12", "2.0098", "seed-spec A1", "dare_2P12"),
+            Published("DARE V* weight P22", "3.7879", "seed-spec A1", "dare_P22"),
+            Published("DARE gain |K1|", "0.632911 (the slide prints 0.6239, a typo)",
+                      "seed-spec A2; deck 000 online example 1", "dare_K1_abs"),
+            Published("DARE gain |K2|", "1.256141 (slide 1.2561)",
+                      "seed-spec A2; deck 000 online example 1", "dare_K2_abs"),
+            Published("spectral radius under u0 = [0.5, 1.4] x", "0.4899", "seed-spec A4",
+                      "u0_spectral_radius"),
+            Published("DARE closed-loop spectral radius", "0.3656", "seed-spec S0-02",
+                      "dare_spectral_radius"),
+            Published("PI iterations to 1e-8 (model-based)", "<= 6", "seed-spec A6",
+                      "pi_model_iters_to_1e-8"),
+            Published("VI iterations to 1e-8 from P0 = 0", "<= 20", "seed-spec A6",
+                      "vi_model_iters_to_1e-8"),
+        ),
+        gaps=tuple(
+            g for name in ALGORITHMS for g in (
+                Gap(f"{name}_P_rel_error",
+                    "DARE (scipy.linalg.solve_discrete_are): |P - P_dare|_F / |P_dare|_F"),
+                Gap(f"{name}_K_error", "DARE gain: max |K - K_dare|"),
+            )
+        ),
     )
 )
