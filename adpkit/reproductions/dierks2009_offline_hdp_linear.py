@@ -13,8 +13,9 @@ the NN policy's cost against the DARE cost from a set of initial states.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -22,8 +23,8 @@ from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.learners.identifier import IdentifierFit, IdentifierOptions, NNIdentifier
 from adpkit.mesh import grid_mesh
-from adpkit.oracles.riccati import dare
-from adpkit.reproductions.base import Check, Experiment, Result, register
+from adpkit.oracles.riccati import dare, dt_policy_cost
+from adpkit.reproductions.base import Check, Experiment, Gap, Published, Result, register
 from adpkit.simulate import linear_policy, simulate
 from adpkit.solvers.hdp import HDPOptions, HDPSolution, hdp
 from adpkit.systems.base import DiscreteTimeSystem
@@ -114,6 +115,8 @@ class BothModels:
     identified: HDPSolution
     known: HDPSolution
     cost_states: np.ndarray
+    #: the exploration data (X, U, X_next) the identifier was trained on (for baselines)
+    data: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 def hdp_on_both_models(
@@ -123,12 +126,57 @@ def hdp_on_both_models(
     actor) on the identified and on the true model, and draw the cost-evaluation states."""
     critic, actor = PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5)
     Xm = mesh(c.region_half_width, c.mesh_per_axis)
-    ident, fit, X, _, _ = identify(system, c, rng)
+    ident, fit, X, U, Xn = identify(system, c, rng)
     g_hat = ident.g_hat(fit.state, Xm, np.zeros((len(Xm), 1)))
     res_id = hdp(fit.model(), cost, critic, actor, Xm, options=c.hdp)
     res_kn = hdp(system, cost, critic, actor, Xm, options=c.hdp)
     x0s = rng.uniform(-c.region_half_width, c.region_half_width, (c.n_cost_states, 2))
-    return BothModels(Xm, fit, len(X), g_hat, res_id, res_kn, x0s)
+    return BothModels(Xm, fit, len(X), g_hat, res_id, res_kn, x0s, (X, U, Xn))
+
+
+# --- tolerances derived from seed-spec B3 (+-0.02 on the gain) -------------------------------
+#: seed-spec B3: the identified-model HDP's linear actor weights within 0.02 of the DARE gain
+B3_TOL = 0.02
+
+
+def _dare_gain(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    return dare(A, B, np.eye(A.shape[0]), np.eye(B.shape[1])).K[0]
+
+
+@functools.lru_cache(maxsize=8)
+def input_matrix_tolerance(A: tuple, B: tuple, gain_tol: float = B3_TOL) -> float:
+    """The max-abs error of the input matrix B (Q = I, R = 1) that moves the DARE gain by at
+    most ``gain_tol`` (max-abs), to first order: gain_tol / ||dK/dB||_inf, with the Jacobian
+    dK/dB by central differences. A g_hat within it gives a certainty-equivalent gain within
+    B3's tolerance (the identified A adds its own error)."""
+    A_, B_ = np.asarray(A, float), np.asarray(B, float)
+    h = 1e-6
+    J = np.zeros((A_.shape[0], B_.size))
+    for j in range(B_.size):
+        d = np.zeros(B_.size)
+        d[j] = h
+        d = d.reshape(B_.shape)
+        J[:, j] = (_dare_gain(A_, B_ + d) - _dare_gain(A_, B_ - d)) / (2 * h)
+    return float(gain_tol / np.max(np.abs(J).sum(axis=1)))
+
+
+@functools.lru_cache(maxsize=8)
+def gain_box_cost_bound(A: tuple, B: tuple, gain_tol: float = B3_TOL, n: int = 21) -> float:
+    """The largest cost ratio x0^T P_K x0 / x0^T P* x0 over every x0 and every linear gain K
+    within ``gain_tol`` (max-abs, a box) of the DARE gain (Q = I, R = 1): max over a
+    ``n`` x ``n`` grid of the box of lambda_max(P*^-1 P_K), P_K the discrete Lyapunov cost of
+    K. A policy whose cost ratio exceeds it is worse than every gain B3 accepts."""
+    A_, B_ = np.asarray(A, float), np.asarray(B, float)
+    sol = dare(A_, B_, np.eye(2), np.eye(1))
+    P_inv = np.linalg.inv(sol.P)
+    worst = 1.0
+    grid = np.linspace(-gain_tol, gain_tol, n)
+    for d1 in grid:
+        for d2 in grid:
+            K = sol.K + np.array([[d1, d2]])
+            P_K = dt_policy_cost(A_, B_, np.eye(2), np.eye(1), K)
+            worst = max(worst, float(np.max(np.linalg.eigvals(P_inv @ P_K).real)))
+    return worst
 
 
 def run(config: Config, rng: np.random.Generator) -> Result:
@@ -167,6 +215,18 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "known_higher_order_max": float(
             max(np.max(np.abs(res_true.W_V[3:])), np.max(np.abs(res_true.W_A[2:])))
         ),
+        # added for issue 10: the DARE oracle against the printed numbers (A3, S0-05a) and its
+        # own error; the identified critic's higher-order weights (reported)
+        "dare_K1_abs": float(abs(K_dare[0])),
+        "dare_K2_abs": float(abs(K_dare[1])),
+        "dare_P11": float(sol.P[0, 0]),
+        "dare_P12": float(sol.P[0, 1]),
+        "dare_P22": float(sol.P[1, 1]),
+        "dare_spectral_radius": float(np.max(np.abs(sol.closed_loop_eigenvalues))),
+        "dare_relative_residual": float(sol.relative_residual),
+        "higher_order_max": float(
+            max(np.max(np.abs(res_id.W_V[3:])), np.max(np.abs(res_id.W_A[2:])))
+        ),
     }
     notes = [
         f"Identifier: {c.n_hidden} {c.activation} units, input weights and biases "
@@ -187,6 +247,9 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "(UNKNOWN; default of S0-05a).",
         f"DARE gain K = {np.round(K_dare, 6).tolist()}; identified-model HDP gives "
         f"{np.round(res_id.W_A[:2, 0], 4).tolist()} ({res_id.message}).",
+        "Fig. 2 of the source settles within about 50 steps; here the error over the first "
+        "pass does not settle (the data are short episodes restarted from random states, not "
+        "one trajectory), it falls over the passes of the tuning laws (right panel).",
     ]
     arrays = {
         "x_tilde": fit.x_tilde[: min(T, 300)],
@@ -195,43 +258,193 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "traj_dare": tr_dare.states,
         "W_V_history": res_id.W_V_history,
         "W_A_history": res_id.W_A_history[:, :, 0],
+        "W_V_history_known": res_true.W_V_history,
+        "W_A_history_known": res_true.W_A_history[:, :, 0],
+        "p_dare": p_dare,
+        "K_dare": K_dare,
+        "epoch_error": fit.error_norm[: len(fit.error_norm) // T * T].reshape(-1, T).mean(1),
         "W_V": res_id.W_V,
         "W_A": res_id.W_A[:, 0],
     }
     return Result(metrics=metrics, arrays=arrays, notes=notes)
 
 
-def plot(result: Result) -> dict:
-    from adpkit.plots import phase_plot, pyplot
+def identification_figure(result: Result, title: str) -> Any:
+    """Fig. 2 style: the identification error over the first pass (DT steps) and the mean
+    ||x_tilde|| of every pass over the data (markers, log axis)."""
+    from adpkit.plots import line_styles, plot_dt, pyplot
 
     plt = pyplot()
     a = result.arrays
-    fig2, ax = plt.subplots(figsize=(6, 4))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4))
     k = np.arange(1, len(a["x_tilde"]) + 1)
-    ax.plot(k, a["x_tilde"][:, 0], label="x1 error")
-    ax.plot(k, a["x_tilde"][:, 1], label="x2 error")
-    ax.set_xlabel("k (first pass of the identifier over the data)")
-    ax.set_ylabel("state identification error")
-    ax.set_title("Fig. 2: identification error (episodes of the exploration data)")
-    ax.legend()
+    for j, st in enumerate(line_styles(2)):
+        plot_dt(ax, k, a["x_tilde"][:, j], label=f"x{j + 1} - x_hat{j + 1}", color=st["color"])
+    ax.set_xlabel("sample k of the first pass [step]")
+    ax.set_ylabel("identification error x - x_hat [-]")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig3 = phase_plot({"DARE closed loop": a["traj_dare"],
-                       "NN (identified-model HDP)": a["traj_nn"]},
-                      title="Fig. 3: phase plot, DARE vs NN policy")
-    return {"fig2_identification_error": fig2, "fig3_phase_plot": fig3}
+    e = a["epoch_error"]
+    plot_dt(ax2, np.arange(1, len(e) + 1), e, label="mean over the pass", color="C3")
+    ax2.set_yscale("log")
+    ax2.set_xlabel("pass over the exploration data [-]")
+    ax2.set_ylabel("mean ||x - x_hat|| [-]")
+    ax2.set_title("tuning laws (8)-(9): error per pass", fontsize=10)
+    ax2.grid(alpha=0.3, which="both")
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def weights_figure(result: Result, known: str, identified: str, p_ref: np.ndarray,
+                   K_ref: np.ndarray, ref_label: str, title: str) -> Any:
+    """The quadratic critic weights and the linear actor weights of both HDP runs against
+    their reference (dashed), each iteration a marker; below, |weight - reference| and the
+    largest higher-order weight on a log axis."""
+    from matplotlib.ticker import MaxNLocator
+
+    from adpkit.plots import REFERENCE_STYLE, line_styles, pyplot
+
+    plt = pyplot()
+    a = result.arrays
+    critic = PolynomialBasis.even(2, 6).feature_names
+    actor = PolynomialBasis.odd(2, 5).feature_names
+    fig, axs = plt.subplots(2, 2, figsize=(12, 6.5), sharex="col",
+                            gridspec_kw={"height_ratios": [2, 1.2]})
+    runs = (("known", known, "o", 5), ("identified", identified, "x", 5))
+    for col, (kind, names, n_main, ref) in enumerate((("V", critic, 3, p_ref),
+                                                      ("A", actor, 2, K_ref))):
+        top, low = axs[0, col], axs[1, col]
+        styles = line_styles(n_main)
+        for run, suffix, marker, ms in runs:
+            W = a[f"W_{kind}_history{suffix}"]
+            i = np.arange(len(W))
+            for j in range(n_main):
+                top.plot(i, W[:, j], marker=marker, ms=ms, ls="", color=styles[j]["color"],
+                         mfc="none", label=f"{names[j]} ({run} model)")
+                low.semilogy(i, np.maximum(np.abs(W[:, j] - ref[j]), 1e-17), marker=marker,
+                             ms=ms - 1, ls="", color=styles[j]["color"], mfc="none")
+            low.semilogy(i, np.maximum(np.max(np.abs(W[:, n_main:]), axis=1), 1e-17),
+                         marker=marker, ms=ms - 1, ls="", color="0.45", mfc="none",
+                         label=f"max |higher-order| ({len(names) - n_main} weights, {run})")
+        for j in range(n_main):
+            top.axhline(ref[j], **(REFERENCE_STYLE | {"label": ref_label if j == 0 else None}))
+        top.grid(alpha=0.3)
+        low.grid(alpha=0.3, which="both")
+        low.set_ylim(1e-17, None)
+        low.set_xlabel("HDP iteration i [-]")
+        low.xaxis.set_major_locator(MaxNLocator(integer=True))
+        low.legend(fontsize=7)
+        top.legend(fontsize=7, ncol=2)
+    axs[0, 0].set_title("critic W_V: quadratic weights", fontsize=10)
+    axs[0, 0].set_ylabel("critic weight [-]")
+    axs[1, 0].set_ylabel("|W_V - reference| [-]")
+    axs[0, 1].set_title("actor W_A: linear weights (u = W_A^T sigma(x))", fontsize=10)
+    axs[0, 1].set_ylabel("actor weight [-]")
+    axs[1, 1].set_ylabel("|W_A - reference| [-]")
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
+def trajectory_figure(result: Result, reference: str, other: str, ref_label: str,
+                      other_label: str, title: str) -> Any:
+    """Phase plot x2 against x1 of two DT closed loops (markers; the reference dashed)."""
+    from adpkit.plots import REFERENCE_STYLE, pyplot
+
+    plt = pyplot()
+    a = result.arrays
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    R, X = a[reference], a[other]
+    ax.plot(R[:, 0], R[:, 1], **(REFERENCE_STYLE | {"label": ref_label}))
+    ax.plot(R[:, 0], R[:, 1], "s", ms=6, mfc="none", color="k", zorder=4)
+    ax.plot(X[:, 0], X[:, 1], "o", ms=3.5, color="C1", label=other_label)
+    ax.set_xlabel("x1 [-]")
+    ax.set_ylabel("x2 [-]")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def plot(result: Result) -> dict:
+    a = result.arrays
+    return {
+        "fig2_identification_error": identification_figure(
+            result, "Fig. 2: identification error, first pass over the exploration data"),
+        "fig3_phase_plot": trajectory_figure(
+            result, "traj_dare", "traj_nn", "DARE closed loop (exact)",
+            "NN policy (identified-model HDP)",
+            "Fig. 3: phase plot from x0, DARE vs NN policy (DT samples)"),
+        "hdp_weights": weights_figure(
+            result, "_known", "", a["p_dare"], a["K_dare"], "DARE (exact)",
+            "Example 1: HDP weights on the known and on the identified model (dashed: DARE)"),
+    }
+
+
+_SPEC = "seed-spec section VI"
+_B3 = ("seed-spec B3: identifier + HDP reach the DARE gain within +-0.02 (slide Fig. 3 "
+       "overlays DARE and NN)")
+_SEEDS = ("judged over seeds: the identifier's data and weights are random (quick 3 seeds, "
+          "full 20); must hold on >= 90 % of them")
+_C1 = (f"{_SPEC} C1 (1e-8): with the true A, B the 15/12 polynomial bases contain the DARE "
+       "solution exactly, HDP stops at relative change 1e-11 and the DARE oracle's residual is "
+       "~1e-16 (dare_relative_residual)")
+
+
+def _plant() -> tuple[tuple, tuple]:
+    s = offline_example1()
+    return tuple(map(tuple, s.A)), tuple(map(tuple, s.B))
 
 
 def checks(config: Config) -> list[Check]:
+    A, B = _plant()
+    g_tol = input_matrix_tolerance(A, B)
+    cost_bound = gain_box_cost_bound(A, B)
+    rate = {"pass_rate": 0.9}
     return [
-        Check("K_error", 0.0, 0.02, "abs", source="seed-spec B3 (identifier + HDP -> DARE gain)"),
-        Check("known_K_error", 0.0, 1e-8, "abs", source="seed-spec C1"),
-        Check("known_p_error", 0.0, 1e-8, "abs", source="seed-spec C1"),
-        Check("known_higher_order_max", 0.0, 1e-8, "le", source="seed-spec C1"),
-        Check("ident_error_ratio", 0.2, 0.0, "le",
-              source="identification error decreases (S0-03); factor 5 is a chosen bound"),
-        Check("g_hat_error", 0.1, 0.0, "le", source="S0-04, g_hat ~ g; bound chosen, see tests"),
-        Check("cost_ratio", 1.01, 0.0, "le",
-              source="NN policy cost within 1% of the DARE cost (B3 gain tolerance implies it)"),
+        Check("dare_K1_abs", 0.690966, 1e-6, "abs", basis="precision",
+              source=f"{_SPEC} A3: 0.690966 printed to 6 decimals; A3's 1e-6"),
+        Check("dare_K2_abs", 1.340499, 1e-6, "abs", basis="precision",
+              source=f"{_SPEC} A3: 1.340499 printed to 6 decimals; A3's 1e-6"),
+        Check("dare_K1_abs", 0.691, 5e-4, "abs", basis="precision",
+              source="slide 29 (S0-05a) prints u = [0.691, 1.3405] x: 3 decimals, half a unit"),
+        Check("dare_K2_abs", 1.3405, 5e-5, "abs", basis="precision",
+              source="slide 29 (S0-05a): 1.3405, 4 decimals, half a unit"),
+        Check("dare_P11", 1.733707, 5e-7, "abs", basis="precision",
+              source="seed-spec S0-05a: P11 = 1.733707 printed to 6 decimals, half a unit"),
+        Check("dare_P12", 0.761247, 5e-7, "abs", basis="precision",
+              source="seed-spec S0-05a: P12 = 0.761247 printed to 6 decimals, half a unit"),
+        Check("dare_P22", 4.242634, 5e-7, "abs", basis="precision",
+              source="seed-spec S0-05a: P22 = 4.242634 printed to 6 decimals, half a unit"),
+        Check("dare_spectral_radius", 0.4744, 5e-5, "abs", basis="precision",
+              source="seed-spec S0-05a: DARE closed-loop spectral radius 0.4744 (4 decimals)"),
+        Check("dare_relative_residual", 0.0, 1e-12, "le", basis="oracle",
+              source="the oracle's own error: relative DARE residual at double precision "
+              "(~1e-16 expected; 1e-12 leaves 4 digits), far below the 1e-8 of C1"),
+        Check("K_error", 0.0, B3_TOL, "le", source=f"{_B3}; {_SEEDS}", **rate),
+        Check("cost_ratio", gain_box_cost_bound(A, B), 0.0, "le",
+              source=f"B3 in cost terms: {cost_bound:.6f} = the largest cost ratio over every "
+              "x0 of any linear gain within B3's +-0.02 box around the DARE gain (max of "
+              "lambda_max(P*^-1 P_K) on a 21x21 grid of the box); the NN policy (with its "
+              f"higher-order terms) must cost no more; {_SEEDS}", **rate),
+        Check("cost_ratio", 1.0, 1e-12, "ge", basis="theory",
+              source="the DARE policy is optimal: no policy costs less from the same x0 (the "
+              "100-step truncation changes the ratio by ~rho^200, rounding by ~1e-15)"),
+        Check("g_hat_error", g_tol, 0.0, "le",
+              source=f"theory: {g_tol:.4f} = the max-abs error of B that moves the DARE gain "
+              "by B3's 0.02 (first-order DARE sensitivity, 0.02 / ||dK/dB||_inf); g_hat "
+              f"(eq. 11) must stay inside it; {_SEEDS}", **rate),
+        Check("ident_error_ratio", 1.0, 0.0, "le",
+              source="theory: the tuning laws (8)-(9) make the Lyapunov function (10) "
+              "decrease, so the identification error decreases (S0-03; mean of the last pass "
+              f"over the first 100 updates <= 1); {_SEEDS}", **rate),
+        Check("known_K_error", 0.0, 1e-8, "abs", basis="oracle", source=_C1),
+        Check("known_p_error", 0.0, 1e-8, "abs", basis="oracle", source=_C1),
+        Check("known_higher_order_max", 0.0, 1e-8, "le", basis="oracle",
+              source=f"{_C1}: the exact answer has no higher-order terms"),
     ]
 
 
@@ -240,4 +453,30 @@ EXPERIMENT = register(Experiment(
     description="Offline HDP on an NN-identified model, linear example 1 (S0-05a, Figs. 2-3)",
     config_type=Config, run=run, plot=plot, checks=checks,
     quick={"n_epochs": 40, "mesh_per_axis": 15},
+    source="Dierks, Thumati & Jagannathan, Neural Networks 22 (2009) 851-860, example 1, Figs. "
+    "2-3; Jagannathan CDC 2011 deck 000, slides 22-30 (S0-03 to S0-05a)",
+    published=(
+        Published("DARE gain u = K x", "[0.691, 1.3405]", "slide 29 (S0-05a)", "dare_K1_abs"),
+        Published("DARE gain |K2|", "1.3405", "slide 29 (S0-05a)", "dare_K2_abs"),
+        Published("DARE gain (verified)", "[0.690966, 1.340499]", "seed-spec A3",
+                  "dare_K1_abs"),
+        Published("DARE P11", "1.733707", "seed-spec S0-05a", "dare_P11"),
+        Published("DARE closed-loop spectral radius", "0.4744", "seed-spec S0-05a",
+                  "dare_spectral_radius"),
+        Published("NN action weights vs DARE gain", "overlaid in the phase plot (Fig. 3)",
+                  "slide Fig. 3 (seed-spec B3: +-0.02)", "K_error"),
+        Published("state identification error", "settles within about 50 steps (Fig. 2)",
+                  "slide Fig. 2 (S0-05a)", "ident_error_ratio"),
+        Published("identifier rates alpha_s, beta_s", "0.09, 0.0027", "slides 17-20 (S0-03)",
+                  ""),
+    ),
+    gaps=(
+        Gap("K_error", "DARE gain (scipy.linalg.solve_discrete_are): max |W_A[:2] - K_dare|"),
+        Gap("p_error", "DARE: max |W_V[:3] - [P11, 2 P12, P22]|"),
+        Gap("cost_ratio", "DARE policy's cost from the same 20 initial states (the exact "
+            "optimum)"),
+        Gap("known_K_error", "DARE gain, HDP with the true A, B (C1)"),
+        Gap("known_p_error", "DARE, HDP with the true A, B (C1)"),
+    ),
+    pass_rate_seeds=(3, 20),
 ))

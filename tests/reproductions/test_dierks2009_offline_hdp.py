@@ -3,6 +3,7 @@
 
 from dataclasses import fields
 
+import numpy as np
 import pytest
 
 from adpkit.errors import InsufficientExcitationError, InvalidParameterError
@@ -15,18 +16,88 @@ from adpkit.solvers.hdp import HDPOptions
 def test_linear_quick_meets_b3_with_margin(quick_run):
     """Tier B3 is +-0.02; with the paper's LMS rule the quick run lands within 0.002 (measured
     3.5e-4, seed 0), so the check does not pass by a thin margin."""
-    m = quick_run("dierks2009_offline_hdp_linear").result.metrics
+    rec = quick_run("dierks2009_offline_hdp_linear")
+    m = rec.result.metrics
     assert m["K_error"] < 0.002, m["K_error"]
     assert m["cost_ratio"] < 1.001
+    assert all(c.status == "pass" and c.basis for c in rec.checks), rec.checks
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_linear_quick_b3_other_seeds(seed, tmp_path):
-    exp = get_experiment("dierks2009_offline_hdp_linear")
-    rec = run_experiment(exp, exp.make_config(quick=True), seed=seed, out=tmp_path,
-                         figures=False)
+def _with_seeds(name: str, quick: bool, **kw):
+    """Run ``name`` at seed 0 and judge its pass-rate checks over exp.n_seeds(quick) seeds."""
+    exp = get_experiment(name)
+    cfg = exp.make_config(quick=quick)
+    n = exp.n_seeds(quick)
+    return run_experiment(exp, cfg, seed=0, other_seeds=lambda: [
+        (s, exp.run(cfg, np.random.default_rng(s)).metrics) for s in range(1, n)], **kw)
+
+
+@pytest.mark.slow
+def test_linear_quick_pass_rates_over_three_seeds():
+    """Quick mode: the identifier-dependent checks (B3, its cost and g_hat forms, the
+    identification error) are judged over seeds 0-2 and hold on each."""
+    rec = _with_seeds("dierks2009_offline_hdp_linear", quick=True, figures=False)
+    rated = [c for c in rec.checks if c.pass_rate is not None]
+    assert {c.metric for c in rated} == {"K_error", "cost_ratio", "g_hat_error",
+                                         "ident_error_ratio"}
+    for c in rated:
+        assert c.seeds == (0, 1, 2) and all(c.seed_passed), c
+    k = next(c for c in rated if c.metric == "K_error")
+    assert max(k.seed_values) < 0.005  # B3 is 0.02: the seeds do not pass by a thin margin
     assert rec.passed, rec.checks
-    assert rec.result.metrics["K_error"] < 0.005
+
+
+@pytest.mark.slow
+def test_linear_full_pass_rates_over_20_seeds():
+    rec = _with_seeds("dierks2009_offline_hdp_linear", quick=False, figures=False)
+    for c in rec.checks:
+        if c.pass_rate is not None:
+            assert len(c.seeds) == 20, c
+    assert rec.passed, [c for c in rec.checks if c.status != "pass"]
+
+
+def test_linear_derived_tolerances():
+    """The B3-derived bounds (checks of cost_ratio and g_hat_error) mean what they say: a gain
+    on the corner of B3's box costs at most the bound and reaches it to grid accuracy; an
+    input-matrix error of the derived size moves the DARE gain by <= 0.02 (to first order)."""
+    from adpkit.oracles.riccati import dare, dt_policy_cost
+    from adpkit.reproductions.dierks2009_offline_hdp_linear import (
+        B3_TOL,
+        _plant,
+        gain_box_cost_bound,
+        input_matrix_tolerance,
+    )
+
+    A, B = _plant()
+    A_, B_ = np.array(A), np.array(B)
+    sol = dare(A_, B_, np.eye(2), np.eye(1))
+    bound = gain_box_cost_bound(A, B)
+    assert 1.0 < bound < 1.01
+    ratios = []
+    for s1 in (-1, 1):
+        for s2 in (-1, 1):
+            K = sol.K + B3_TOL * np.array([[s1, s2]])
+            P_K = dt_policy_cost(A_, B_, np.eye(2), np.eye(1), K)
+            ratios.append(np.max(np.linalg.eigvals(np.linalg.solve(sol.P, P_K)).real))
+    assert max(ratios) <= bound + 1e-12 and max(ratios) > 1 + 0.9 * (bound - 1)
+    tol = input_matrix_tolerance(A, B)
+    assert 0.005 < tol < B3_TOL
+    worst = 0.0
+    for d in ([tol, tol], [tol, -tol], [-tol, tol], [-tol, -tol]):
+        K = dare(A_, B_ + np.array(d)[:, None], np.eye(2), np.eye(1)).K
+        worst = max(worst, float(np.max(np.abs(K - sol.K))))
+    assert 0.5 * B3_TOL < worst <= 1.1 * B3_TOL
+
+
+def test_linear_a_broken_identifier_fails_b3(tmp_path):
+    """3 passes of the tuning laws instead of 40: the identified model is poor, and B3, its
+    cost form and the g_hat check fail, while the known-model C1 checks still pass."""
+    exp = get_experiment("dierks2009_offline_hdp_linear")
+    rec = run_experiment(exp, exp.make_config(quick=True, overrides={"n_epochs": "3"}),
+                         seed=0, figures=False)
+    failed = {c.metric for c in rec.checks if c.status == "fail"}
+    assert {"K_error", "cost_ratio", "g_hat_error"} <= failed
+    assert not failed & {"known_K_error", "known_p_error", "known_higher_order_max"}
 
 
 def test_linear_lstsq_option_is_labelled(tmp_path):
