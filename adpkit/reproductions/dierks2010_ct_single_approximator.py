@@ -105,7 +105,10 @@ def _weights_figure(t: np.ndarray, W: np.ndarray, ref: np.ndarray, t_probe: floa
                            ylabel="critic weight [-]", title=title, reference_label=ref_label)
     for ax in fig.get_axes():
         ax.axvline(t_probe, color="0.5", ls=":", lw=1.0)
-    top = fig.get_axes()[0]
+    top, low = fig.get_axes()[:2]
+    err = np.abs(W - ref)
+    # match_with_error draws exact zeros (W(0) = 0 against V*'s zero x1 x2 weight) at 1e-300
+    low.set_ylim(max(1e-17, 0.3 * float(np.min(err[err > 0]))), 3.0 * float(np.max(err)))
     top.text(t_probe, top.get_ylim()[1], " probing off", va="top", fontsize=7, color="0.3")
     return fig
 
@@ -115,7 +118,7 @@ def plot(result: Result) -> dict:
     tp = float(a["t_probe"])
     return {
         "converse_hjb_weights": _weights_figure(
-            a["t"], a["converse_W"], a["W_star"], tp, "V* (closed form)",
+            a["t"], a["converse_W"], a["W_star"], tp, "V*",
             "Converse-HJB system: critic weights from W(0) = 0 (dashed: V*)"),
         "linear_weights": _weights_figure(
             a["t"], a["linear_W"], a["W_care"], tp, "CARE",

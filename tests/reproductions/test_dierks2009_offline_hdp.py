@@ -129,3 +129,83 @@ def test_configs_nest_the_options():
     assert exp.make_config().hdp == HDPOptions(u_bounds=(-1e4, 1e4))
     with pytest.raises(InvalidParameterError, match="HDPOptions.max_iter"):
         exp.make_config(overrides={"hdp.max_iter": "0"})
+
+
+NONLINEAR = "dierks2009_offline_hdp_nonlinear"
+
+
+def test_nonlinear_quick_checks_and_gaps(quick_run):
+    """Every check passes with its basis; the known-dynamics HDP is at the exact optimum to
+    rounding of the cost (the NLP oracle), the identified-model policy a few 1e-3 above."""
+    rec = quick_run(NONLINEAR)
+    assert all(c.status == "pass" and c.basis for c in rec.checks), rec.checks
+    m = rec.result.metrics
+    assert 0 <= m["cost_gap_known"] < 1e-6
+    assert 0 < m["cost_gap_identified"] < 0.01
+    assert abs(m["cost_gap_identified"] - (m["cost_ratio"] - 1)) < 1e-6  # known ~ optimum
+
+
+def test_dt_optimal_costs_equals_the_riccati_difference_equation():
+    """The NLP oracle on a linear plant: the T-step optimum without terminal cost is
+    x0^T P_T x0, P_T from the Riccati difference equation with P_0 = 0 (independent)."""
+    from adpkit.costs.quadratic import QuadraticCost
+    from adpkit.reproductions.dierks2009_offline_hdp_nonlinear import dt_optimal_costs
+    from adpkit.systems import DiscreteLinearSystem
+
+    A = np.array([[0.0, -0.5], [-0.9, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    T = 30
+    x0s = np.array([[0.5, -0.3], [-0.2, 0.4], [0.1, 0.1]])
+    J, grad = dt_optimal_costs(DiscreteLinearSystem(A, B), QuadraticCost(np.eye(2), 1.0), x0s,
+                               T, np.zeros((T, 3, 1)))
+    P = np.zeros((2, 2))
+    for _ in range(T):
+        K = np.linalg.solve(1.0 + B.T @ P @ B, B.T @ P @ A)
+        P = np.eye(2) + K.T @ K + (A - B @ K).T @ P @ (A - B @ K)
+    np.testing.assert_allclose(J, np.einsum("bi,ij,bj->b", x0s, P, x0s), rtol=1e-9)
+    assert grad < 1e-6
+
+
+def test_central_difference_linearization_matches_the_analytic_jacobian():
+    from adpkit.reproductions.dierks2009_offline_hdp_nonlinear import (
+        A_LIN,
+        central_difference_linearization,
+    )
+    from adpkit.systems.jagannathan import DierksOfflineNonlinear
+
+    sysm = DierksOfflineNonlinear()
+    A_fd, B_fd = central_difference_linearization(sysm)
+    np.testing.assert_allclose(A_fd, sysm.f_jacobian(np.zeros(2)), atol=1e-9)
+    np.testing.assert_allclose(A_fd, A_LIN, atol=1e-9)
+    np.testing.assert_allclose(B_fd, [[0.0], [1.0]], atol=1e-9)
+
+
+@pytest.mark.slow
+def test_nonlinear_a_broken_identifier_fails_the_baseline():
+    """3 passes of the tuning laws: the identified-model policy loses to the least-squares
+    linear model + DARE from the same data by more than B3's cost resolution."""
+    exp = get_experiment(NONLINEAR)
+    rec = run_experiment(exp, exp.make_config(quick=True, overrides={"n_epochs": "3"}),
+                         seed=0, figures=False)
+    failed = {c.metric for c in rec.checks if c.status == "fail"}
+    assert "cost_identified_vs_ls_baseline" in failed, rec.checks
+    assert not failed & {"known_p_lin_order", "lin_P11", "nlp_max_gradient"}
+
+
+@pytest.mark.slow
+def test_nonlinear_quick_pass_rates_over_three_seeds():
+    rec = _with_seeds(NONLINEAR, quick=True, figures=False)
+    rated = [c for c in rec.checks if c.pass_rate is not None]
+    assert len(rated) == 4
+    for c in rated:
+        assert c.seeds == (0, 1, 2) and all(c.seed_passed), c
+    assert rec.passed, rec.checks
+
+
+@pytest.mark.slow
+def test_nonlinear_full_pass_rates_over_20_seeds():
+    rec = _with_seeds(NONLINEAR, quick=False, figures=False)
+    for c in rec.checks:
+        if c.pass_rate is not None:
+            assert len(c.seeds) == 20, c
+    assert rec.passed, [c for c in rec.checks if c.status != "pass"]
