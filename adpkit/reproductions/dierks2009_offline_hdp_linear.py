@@ -137,6 +137,8 @@ def hdp_on_both_models(
 # --- tolerances derived from seed-spec B3 (+-0.02 on the gain) -------------------------------
 #: seed-spec B3: the identified-model HDP's linear actor weights within 0.02 of the DARE gain
 B3_TOL = 0.02
+#: the fraction of seeds on which a check of a random (identifier-dependent) result must hold
+PASS_RATE = 0.9
 
 
 def _dare_gain(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -153,9 +155,9 @@ def input_matrix_tolerance(A: tuple, B: tuple, gain_tol: float = B3_TOL) -> floa
     h = 1e-6
     J = np.zeros((A_.shape[0], B_.size))
     for j in range(B_.size):
-        d = np.zeros(B_.size)
-        d[j] = h
-        d = d.reshape(B_.shape)
+        e = np.zeros(B_.size)
+        e[j] = h
+        d = e.reshape(B_.shape)
         J[:, j] = (_dare_gain(A_, B_ + d) - _dare_gain(A_, B_ - d)) / (2 * h)
     return float(gain_tol / np.max(np.abs(J).sum(axis=1)))
 
@@ -403,7 +405,7 @@ def checks(config: Config) -> list[Check]:
     A, B = _plant()
     g_tol = input_matrix_tolerance(A, B)
     cost_bound = gain_box_cost_bound(A, B)
-    rate = {"pass_rate": 0.9}
+
     return [
         Check("dare_K1_abs", 0.690966, 1e-6, "abs", basis="precision",
               source=f"{_SPEC} A3: 0.690966 printed to 6 decimals; A3's 1e-6"),
@@ -424,23 +426,27 @@ def checks(config: Config) -> list[Check]:
         Check("dare_relative_residual", 0.0, 1e-12, "le", basis="oracle",
               source="the oracle's own error: relative DARE residual at double precision "
               "(~1e-16 expected; 1e-12 leaves 4 digits), far below the 1e-8 of C1"),
-        Check("K_error", 0.0, B3_TOL, "le", source=f"{_B3}; {_SEEDS}", **rate),
+        Check("K_error", 0.0, B3_TOL, "le", source=f"{_B3}; {_SEEDS}",
+              pass_rate=PASS_RATE),
         Check("cost_ratio", gain_box_cost_bound(A, B), 0.0, "le",
               source=f"B3 in cost terms: {cost_bound:.6f} = the largest cost ratio over every "
               "x0 of any linear gain within B3's +-0.02 box around the DARE gain (max of "
               "lambda_max(P*^-1 P_K) on a 21x21 grid of the box); the NN policy (with its "
-              f"higher-order terms) must cost no more; {_SEEDS}", **rate),
+              f"higher-order terms) must cost no more; {_SEEDS}",
+              pass_rate=PASS_RATE),
         Check("cost_ratio", 1.0, 1e-12, "ge", basis="theory",
               source="the DARE policy is optimal: no policy costs less from the same x0 (the "
               "100-step truncation changes the ratio by ~rho^200, rounding by ~1e-15)"),
         Check("g_hat_error", g_tol, 0.0, "le",
               source=f"theory: {g_tol:.4f} = the max-abs error of B that moves the DARE gain "
               "by B3's 0.02 (first-order DARE sensitivity, 0.02 / ||dK/dB||_inf); g_hat "
-              f"(eq. 11) must stay inside it; {_SEEDS}", **rate),
+              f"(eq. 11) must stay inside it; {_SEEDS}",
+              pass_rate=PASS_RATE),
         Check("ident_error_ratio", 1.0, 0.0, "le",
               source="theory: the tuning laws (8)-(9) make the Lyapunov function (10) "
               "decrease, so the identification error decreases (S0-03; mean of the last pass "
-              f"over the first 100 updates <= 1); {_SEEDS}", **rate),
+              f"over the first 100 updates <= 1); {_SEEDS}",
+              pass_rate=PASS_RATE),
         Check("known_K_error", 0.0, 1e-8, "abs", basis="oracle", source=_C1),
         Check("known_p_error", 0.0, 1e-8, "abs", basis="oracle", source=_C1),
         Check("known_higher_order_max", 0.0, 1e-8, "le", basis="oracle",

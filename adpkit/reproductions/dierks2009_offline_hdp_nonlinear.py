@@ -22,8 +22,8 @@ from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.oracles.riccati import dare
 from adpkit.reproductions.base import Check, Experiment, Gap, Published, Result, register
-from adpkit.reproductions.dierks2009_offline_hdp_linear import Config as LinearConfig
 from adpkit.reproductions.dierks2009_offline_hdp_linear import (
+    PASS_RATE,
     gain_box_cost_bound,
     hdp_on_both_models,
     identification_figure,
@@ -32,6 +32,7 @@ from adpkit.reproductions.dierks2009_offline_hdp_linear import (
     trajectory_figure,
     weights_figure,
 )
+from adpkit.reproductions.dierks2009_offline_hdp_linear import Config as LinearConfig
 from adpkit.simulate import linear_policy, simulate
 from adpkit.solvers.hdp import hdp
 from adpkit.systems.base import DiscreteTimeSystem
@@ -291,7 +292,7 @@ def checks(config: Config) -> list[Check]:
     B = ((0.0,), (1.0,))
     g_tol = input_matrix_tolerance(A, B)
     cost_resolution = gain_box_cost_bound(A, B) - 1.0
-    rate = {"pass_rate": 0.9}
+
     order = ("theory: V* minus its projection is O(|x|^8) (V* even and analytic, basis of "
              "even degree <= 6), so the quadratic/linear weights deviate from the "
              "linearization by O(r^6) on [-r, r]^2; log2 of the error ratio between r = 0.5 "
@@ -320,20 +321,23 @@ def checks(config: Config) -> list[Check]:
               "lambda_min >= 2 R near the optimum: <= 1e-9, below the gaps it measures"),
         Check("cost_known_vs_lqr_linearization", 1.0, 0.0, "le",
               source="baseline: HDP with the true f, g (Al-Tamimi 2008) costs no more than the "
-              f"LQR of the true linearization from the same initial states; {_SEEDS}", **rate),
+              f"LQR of the true linearization from the same initial states; {_SEEDS}",
+              pass_rate=PASS_RATE),
         Check("cost_identified_vs_ls_baseline", 1.0, cost_resolution, "le",
               source="baseline (the strongest fair one, from the same exploration data): the "
               "identified-model HDP costs no more than a least-squares linear model + DARE, "
               f"within {cost_resolution:.2e} = B3's cost resolution (the largest cost excess "
               "of a gain within B3's +-0.02 box on the linearization: B3 treats such gains as "
-              f"a match); {_SEEDS}", **rate),
+              f"a match); {_SEEDS}", pass_rate=PASS_RATE),
         Check("g_hat_error", g_tol, 0.0, "le",
               source=f"theory: {g_tol:.4f} = the max-abs error of g that moves the "
               "linearization's DARE gain by B3's 0.02 (first-order DARE sensitivity, B3 "
-              f"carried over from example 1); {_SEEDS}", **rate),
+              f"carried over from example 1); {_SEEDS}",
+              pass_rate=PASS_RATE),
         Check("ident_error_ratio", 1.0, 0.0, "le",
               source="theory: the tuning laws (8)-(9) make the Lyapunov function (10) "
-              f"decrease, so the identification error decreases (S0-03); {_SEEDS}", **rate),
+              f"decrease, so the identification error decreases (S0-03); {_SEEDS}",
+              pass_rate=PASS_RATE),
     ]
 
 

@@ -42,7 +42,8 @@ LABELS = {
     "actor_critic": "actor-critic TD",
     "q_learning": "Q-learning",
 }
-STYLE = {  # overlapping curves (the six agree) stay visible: markers shrink, styles differ
+# overlapping curves (the six agree) stay visible: markers shrink, styles differ
+STYLE: dict[str, dict[str, Any]] = {
     name: {"marker": mk, "ms": ms, "ls": ls}
     for name, mk, ms, ls in zip(
         ALGORITHMS, "osD^vx", (9, 8, 6, 5, 4, 5), ("-", "-", "--", "--", ":", "-."), strict=True
@@ -171,7 +172,7 @@ def _iterates_with_error(top: Any, low: Any, result: Result, key: str, i: int,
         top.plot(j, h, marker=st["marker"], ms=st["ms"], ls="", mfc="none",
                  label=LABELS[name])
         low.semilogy(j, np.maximum(np.abs(h - reference), 1e-17), marker=st["marker"],
-                     ms=st["ms"] * 0.8, ls="", mfc="none")
+                     ms=0.8 * st["ms"], ls="", mfc="none")
     top.axhline(reference, **(REFERENCE_STYLE | {"label": "DARE"}))
     low.axhline(1e-8, color="0.4", ls=":", lw=1.0, label="A6 tolerance 1e-8")
     low.set_ylim(1e-17, None)
@@ -240,23 +241,22 @@ _EXACT_DATA = (
 
 
 def checks(config: Config) -> list[Check]:
-    precision = "precision"
     out = [
-        Check("dare_P11", 1.5063, 5e-5, "abs", basis=precision,
+        Check("dare_P11", 1.5063, 5e-5, "abs", basis="precision",
               source=f"{_SPEC} A1: 1.5063 printed to 4 decimals; tolerance half a unit of the "
               "last digit (A1's 5e-5)"),
-        Check("dare_2P12", 2.0098, 5e-5, "abs", basis=precision,
+        Check("dare_2P12", 2.0098, 5e-5, "abs", basis="precision",
               source=f"{_SPEC} A1: 2.0098 printed to 4 decimals; A1's 5e-5"),
-        Check("dare_P22", 3.7879, 5e-5, "abs", basis=precision,
+        Check("dare_P22", 3.7879, 5e-5, "abs", basis="precision",
               source=f"{_SPEC} A1: 3.7879 printed to 4 decimals; A1's 5e-5"),
-        Check("dare_K1_abs", 0.632911, 1e-6, "abs", basis=precision,
+        Check("dare_K1_abs", 0.632911, 1e-6, "abs", basis="precision",
               source=f"{_SPEC} A2: 0.632911 printed to 6 decimals; A2's 1e-6 (the slide's "
               "0.6239 is a typo, S0-06 / IV)"),
-        Check("dare_K2_abs", 1.256141, 1e-6, "abs", basis=precision,
+        Check("dare_K2_abs", 1.256141, 1e-6, "abs", basis="precision",
               source=f"{_SPEC} A2: 1.256141 printed to 6 decimals; A2's 1e-6"),
-        Check("u0_spectral_radius", 0.4899, 1e-4, "abs", basis=precision,
+        Check("u0_spectral_radius", 0.4899, 1e-4, "abs", basis="precision",
               source=f"{_SPEC} A4: 0.4899 printed to 4 decimals; A4's 1e-4"),
-        Check("dare_spectral_radius", 0.3656, 5e-5, "abs", basis=precision,
+        Check("dare_spectral_radius", 0.3656, 5e-5, "abs", basis="precision",
               source="seed-spec S0-02: DARE closed-loop spectral radius 0.3656 printed to 4 "
               "decimals; half a unit of the last digit"),
         Check("dare_relative_residual", 0.0, 1e-12, "le", basis="oracle",
