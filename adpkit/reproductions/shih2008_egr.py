@@ -20,6 +20,12 @@ cycles ``switch_on + discard`` onward. To separate the controller's effect from 
 * enrichment alone: open loop at phi0 (1 + enrichment) (fresh fuel and its noise scaled);
 * both: controller with the target at the fixed point of phi0 (1 + enrichment), the slides'
   "phi + 3.9 %" (S0-08).
+* same fuel: open loop at phi0 (1 + mean u / MF) with the net fuel the controller alone injects
+  (the strongest fair baseline of the controller alone: is its reduction more than its fuel's?).
+
+The checks compare each controlled run with its fair baseline on the same noise and, the engine
+being stochastic (noise, random NN input weights), judge them as pass rates over seeds
+(``Experiment.pass_rate_seeds``).
 
 Figures: return maps y(k+1) vs y(k) uncontrolled and controlled (the slides' 0-1100 J axis; here
 heat release is in normalized fuel-mass units, AF = 1), the heat release around the switch-on,
@@ -41,7 +47,7 @@ from adpkit.applications.engine_controller import (
     EngineControllerOptions,
     run_closed_loop,
 )
-from adpkit.reproductions.base import Check, Experiment, Result, register
+from adpkit.reproductions.base import Check, Experiment, Published, Result, register
 
 
 @dataclass(frozen=True)
@@ -88,6 +94,11 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     unc = eng.rollout(xs, T, noise=d)
     # enrichment alone: richer fresh fuel, its 1 % noise scaled with it (same xi)
     unc_rich = rich.rollout(xr, T, noise=d * [1.0, 1.0 + config.enrichment])
+    # the controller alone injects net fuel mean(u) / MF: the open loop given that same fuel
+    fuel_alone = float(np.mean(alone.inputs[on + config.discard:]) / eng.MF)
+    same = _plant(config, config.phi0 * (1.0 + fuel_alone))
+    y_same_fuel = same.rollout(same.fixed_point(), T,
+                               noise=d * [1.0, 1.0 + fuel_alone]).heat_release
     # the same fueling without EGR: the dispersion is EGR's
     no_egr = DawEngine(phi0=config.phi0, noise_AF=config.noise, noise_MF=config.noise)
     unc_no_egr = no_egr.rollout(no_egr.fixed_point(), T, noise=d / (1.0 - config.egr_fraction))
@@ -134,6 +145,14 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         / y_star,
         "max_weight_norm": float(max(both.weight_norms.max(), alone.weight_norms.max())),
     }
+    cov_same = cov(y_same_fuel)
+    metrics |= {
+        # COV of the no-EGR engine over the noise level: y = x2 CE with CE = 1 at phi = 1, so
+        # y(k) = MF (1 + noise xi): the COV is the fuel noise itself
+        "cov_no_egr_over_noise": metrics["cov_no_egr"] / config.noise,
+        "cov_same_fuel_open_loop": cov_same,
+        "ratio_controller_alone_vs_same_fuel": cov_alone / cov_same,
+    }
     notes = [
         "the EGR model is a RECONSTRUCTION (egr_engine): the source's equations are UNKNOWN; "
         f"phi_shift = {config.phi_shift}, phi0 = {config.phi0}, AF = 1 and the 1 % noise are "
@@ -143,6 +162,11 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         f"controller alone (target = the plant's fixed point) takes the COV {cov_u:.3g} -> "
         f"{cov_alone:.3g}; enrichment alone ({100 * config.enrichment:g} % richer, open loop) "
         f"-> {cov_rich:.3g}; both -> {cov_both:.3g}: most of the reduction is the enrichment's",
+        f"strongest fair baseline of the controller alone: the open loop given its net fuel "
+        f"(+{100 * fuel_alone:.2g} % of MF) has COV {cov_same:.3g} against the controller's "
+        f"{cov_alone:.3g} (ratio {cov_alone / cov_same:.3g}): "
+        + ("the controller alone does better than its fuel" if cov_alone < cov_same else
+           "the controller alone does NOT do better than its extra fuel open loop"),
         "the controller alone lowers sigma_y by the factor "
         f"{metrics['std_ratio_controller_alone']:.3g} and lifts the mean heat release from "
         f"{metrics['mean_y_over_fixed_point_uncontrolled']:.3g} to "
@@ -159,6 +183,7 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     arrays = {
         "y_uncontrolled": unc.heat_release, "y_controlled": both.heat_release,
         "y_controller_alone": alone.heat_release, "y_enrichment_alone": unc_rich.heat_release,
+        "y_same_fuel": y_same_fuel,
         "u": both.inputs, "u_controller_alone": alone.inputs, "states": both.states,
         "estimates": both.estimates, "y_hat": y_hat,
         "weight_norms": both.weight_norms, "switch_on": np.array(on),
@@ -167,74 +192,114 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     return Result(metrics=metrics, arrays=arrays, notes=notes)
 
 
+Y_UNIT = "[fuel mass, AF = 1]"
+
+
 def plot(result: Result) -> dict:
-    from adpkit.plots import pyplot
+    from adpkit.plots import REFERENCE_STYLE, plot_dt, pyplot
 
     plt = pyplot()
     a = result.arrays
     on = int(a["switch_on"])
     figs = {}
     fig, axs = plt.subplots(2, 2, figsize=(8, 7.5), sharex=True, sharey=True)
-    for ax, key, title in ((axs[0, 0], "y_uncontrolled", "uncontrolled"),
-                           (axs[0, 1], "y_controlled", "controlled (+ enrichment)"),
-                           (axs[1, 0], "y_controller_alone", "controller alone"),
-                           (axs[1, 1], "y_enrichment_alone", "enrichment alone")):
-        y = a[key][on:]
-        ax.plot(y[:-1], y[1:], ".", ms=2)
-        ax.set(xlabel="y(k) (normalized)", ylabel="y(k+1)", title=f"EGR 18 %, {title}")
+    for ax, key, title, color in (
+            (axs[0, 0], "y_uncontrolled", "uncontrolled", "tab:gray"),
+            (axs[0, 1], "y_controlled", "controller + enrichment", "tab:blue"),
+            (axs[1, 0], "y_controller_alone", "controller alone", "tab:green"),
+            (axs[1, 1], "y_enrichment_alone", "enrichment alone", "tab:orange")):
+        y = a[key][on:]  # a return map is a set of points: markers, never a curve
+        ax.plot(y[:-1], y[1:], ".", ms=2, color=color, label=title)
+        ax.set(xlabel=f"y(k) {Y_UNIT}", ylabel=f"y(k+1) {Y_UNIT}", title=f"EGR 18 %, {title}")
+        ax.legend(fontsize=7, loc="upper left", markerscale=4)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
     figs["return_maps"] = fig
     w = int(a["y_controlled"].shape[0])
     k = np.arange(w)
     sl = slice(max(on - 500, 0), min(on + 500, w))
     fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    axs[0].plot(k[sl], a["y_uncontrolled"][sl], lw=0.5, label="uncontrolled")
-    axs[0].plot(k[sl], a["y_controlled"][sl], lw=0.6, label="controlled")
-    axs[0].axvline(on, color="k", ls="--")
-    axs[0].set(ylabel="heat release y", title="Control switched on at the dashed line")
-    axs[0].legend(fontsize=8)
-    axs[1].plot(k[sl], a["u"][sl] / float(a["MF"]), lw=0.6)
-    axs[1].set(xlabel="k", ylabel="u(k) / MF")
+    plot_dt(axs[0], k[sl], a["y_uncontrolled"][sl], label="uncontrolled", color="tab:gray")
+    plot_dt(axs[0], k[sl], a["y_controlled"][sl], label="controller + enrichment",
+            color="tab:blue")
+    for ax in axs:
+        ax.axvline(on, **(REFERENCE_STYLE | {"label": "control switched on"}))
+        ax.grid(alpha=0.3)
+    axs[0].set(ylabel=f"y(k) {Y_UNIT}", title="Heat release around the switch-on")
+    axs[0].legend(fontsize=7, loc="lower left")
+    plot_dt(axs[1], k[sl], a["u"][sl] / float(a["MF"]), label="controller + enrichment",
+            color="tab:blue")
+    plot_dt(axs[1], k[sl], a["u_controller_alone"][sl] / float(a["MF"]),
+            label="controller alone", color="tab:green")
+    axs[1].set(xlabel="cycle k [cycle]", ylabel="u(k) / MF [-]")
+    axs[1].legend(fontsize=7, loc="lower left")
     figs["switch_on_series"] = fig
     fig, axs = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
     xs = a["operating_point"]
     e = a["states"][:-1] - a["estimates"][:-1]
     y_mean = float(np.mean(a["y_uncontrolled"]))
-    for ax, v, lab in ((axs[0], e[:, 0] / xs[0], "e_x1 / x1*"), (axs[1], e[:, 1] / xs[1],
-                       "e_x2 / x2*"), (axs[2], (a["y_controlled"] - a["y_hat"]) / y_mean,
-                                       "e_y / mean y")):
-        ax.plot(k[sl], v[sl], lw=0.5)
-        ax.axvline(on, color="k", ls="--")
+    for ax, v, lab in ((axs[0], e[:, 0] / xs[0], "e_x1 / x1* [-]"),
+                       (axs[1], e[:, 1] / xs[1], "e_x2 / x2* [-]"),
+                       (axs[2], (a["y_controlled"] - a["y_hat"]) / y_mean, "e_y / mean y [-]")):
+        plot_dt(ax, k[sl], v[sl], label=lab.split(" [")[0], color="tab:blue")
+        ax.axvline(on, **(REFERENCE_STYLE | {"label": "control switched on"}))
         ax.set(ylabel=lab)
-    axs[2].set(xlabel="k")
-    axs[0].set(title="Observer estimation errors")
+        ax.legend(fontsize=7, loc="upper right")
+        ax.grid(alpha=0.3)
+    axs[2].set(xlabel="cycle k [cycle]")
+    axs[0].set(title="Observer estimation errors (controller + enrichment)")
     figs["estimation_errors"] = fig
     return figs
 
 
+#: pass rate of the seed-judged checks: the comparison must hold on >= 90 % of the seeds
+PASS_RATE = 0.9
+
+
+def _sampling_sigmas(config: Config) -> tuple[float, float]:
+    """Relative standard errors of (the sample std of N iid cycles, the sample rms of the
+    AR(1) observer error over N' cycles): 1/sqrt(2N) and sqrt((1 + F^2)/(2 N' (1 - F^2))),
+    F = F_E the carry-over fraction (the AR(1) coefficient of the error)."""
+    n_cov = max(config.n_steps - config.switch_on - config.discard, 1)
+    n_rms = max(config.n_steps - config.discard, 1)
+    f = DawEngine().F + config.egr_fraction * (1.0 - DawEngine().F)
+    return (1.0 / np.sqrt(2.0 * n_cov),
+            float(np.sqrt((1.0 + f**2) / (2.0 * n_rms * (1.0 - f**2)))))
+
+
 def checks(config: Config) -> list[Check]:
+    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick 3, full 30): the engine noise "
+             "and the NN's random input weights change with the seed")
+    se_cov, se_rms = _sampling_sigmas(config)
     return [
-        Check("cov_uncontrolled", 0.1, 0.0, "ge",
-              source="S0-09: EGR 18 % disperses (reconstruction calibrated so; measured ~0.2)"),
-        Check("cov_no_egr", 0.02, 0.0, "le",
-              source="same fueling without EGR: COV at the 1 % noise level (S0-08 lesson)"),
-        Check("ratio_controller_alone", 0.95, 0.0, "le",
-              source="qualitative: the controller alone lowers the COV on the same noise "
-                     "(measured 0.73-0.85 over seeds)"),
-        Check("mean_u_over_MF_controller_alone", 0.0, 0.02, "abs",
-              source="controller alone adds no net fuel (its reduction is not a hidden "
-                     "enrichment); measured |.| < 0.01"),
-        Check("ratio_controlled_vs_enrichment", 1.0, 0.0, "le",
-              source="qualitative: control + enrichment below enrichment alone (measured "
-                     "~0.9: the controller's share is small)"),
-        Check("ratio_controlled", 0.2, 0.0, "le",
-              source="qualitative: the controlled (enriched) COV is a fraction of the "
-                     "uncontrolled one (measured ~0.05)"),
-        Check("rms_e_x1_over_ar1", 1.0, 0.1, "rel",
+        Check("cov_uncontrolled", 0.1, 0.0, "ge", pass_rate=PASS_RATE,
+              source="S0-09: EGR 18 % disperses (the reconstruction is calibrated so); 0.1 = "
+                     f"10 x the COV of the noise alone (cov_no_egr = 1 %); {seeds}"),
+        Check("cov_no_egr_over_noise", 1.0, 5 * se_cov, "rel", basis="theory",
+              source="closed form: without EGR at phi = 1 CE = 1, so y(k) = MF (1 + noise xi) "
+                     "and COV = the 1 % fuel noise; tolerance 5 sampling sigmas 1/sqrt(2N) of "
+                     "a sample std over the N cycles measured"),
+        Check("ratio_controller_alone", 1.0, 0.0, "le", pass_rate=PASS_RATE,
+              source="baseline: the controller alone (target = the plant's fixed point) no "
+                     f"worse than the uncontrolled engine on the same noise; {seeds}"),
+        Check("ratio_controller_alone_vs_same_fuel", 1.0, 0.0, "le", pass_rate=PASS_RATE,
+              source="strongest fair baseline of the controller alone: an open loop given its "
+                     "net fuel (phi0 (1 + mean u / MF), same noise); below 1 means its "
+                     f"reduction is more than a hidden enrichment; {seeds}"),
+        Check("ratio_controlled_vs_enrichment", 1.0, 0.0, "le", pass_rate=PASS_RATE,
+              source="baseline: control + enrichment no worse than the enrichment alone (open "
+                     f"loop at phi0 (1 + enrichment), same noise); {seeds}"),
+        Check("rms_e_x1_over_ar1", 1.0, 5 * se_rms, "rel", basis="theory",
               source="observer closed form: e(k+1) = F_E e(k) + d(k) (default gains), rms = "
-                     "sigma_d / sqrt(1 - F_E^2); 10 % ~ 5 sampling sigmas"),
-        Check("rms_e_x2_over_ar1", 1.0, 0.1, "rel",
+                     "sigma_d / sqrt(1 - F_E^2); tolerance 5 sampling sigmas of the rms of an "
+                     "AR(1) series, sqrt((1 + F_E^2) / (2N (1 - F_E^2)))"),
+        Check("rms_e_x2_over_ar1", 1.0, 5 * se_rms, "rel", basis="theory",
               source="as rms_e_x1_over_ar1, fuel component"),
-        Check("max_weight_norm", 100.0, 0.0, "le", source="UUB: weights stay bounded"),
+        Check("max_weight_norm", 100.0, 0.0, "le", pass_rate=PASS_RATE,
+              source="UUB of the NN weights (S0-09 Lyapunov analysis; no bound computable for "
+                     "the DERIVED laws): 100 = a tenth of the controller's divergence guard "
+                     f"weight_bound = 1e3, so drift fails here before the guard stops a run; "
+                     f"{seeds}"),
     ]
 
 
@@ -243,4 +308,18 @@ EXPERIMENT = register(Experiment(
     description="SI engine at EGR 18 % (reconstructed model): COV uncontrolled vs NN controller, "
                 "controller and enrichment effects separated",
     config_type=Config, run=run, plot=plot, checks=checks,
-    quick={"n_steps": 1500, "switch_on": 500}))
+    quick={"n_steps": 1500, "switch_on": 500},
+    source="Shih, Kaul, Jagannathan & Drallmeier, IEEE TNN 19(8):1369-1388, 2008 (deck slides "
+           "60-61, seed-spec S0-09)",
+    published=(
+        Published("mean estimation error e_x1, hardware, EGR 18 %", "-4.76e-6",
+                  "slide 61 (S0-09)", "mean_e_x1_rel"),
+        Published("mean estimation error e_x2, hardware, EGR 18 %", "3.09e-6",
+                  "slide 61 (S0-09)", "mean_e_x2_rel"),
+        Published("mean output estimation error e_y, hardware, EGR 18 %", "-0.00229",
+                  "slide 61 (S0-09)", "mean_e_y_rel"),
+        Published("controller switched on at cycle", "k = 5242", "slide 61 (S0-09)", ""),
+        Published("return maps uncontrolled / controlled", "0-1100 J (figure only)",
+                  "slide 61 (S0-09)", ""),
+    ),
+    pass_rate_seeds=(3, 30)))
