@@ -342,16 +342,20 @@ def plot(result: Result) -> dict:
     a = result.arrays
     m = result.metrics
     figs = {}
-    fig, ax = plt.subplots(figsize=(5.5, 5))  # Fig. 24 analogue
-    for name, c in (("leader", "C0"), ("F1", "C1"), ("F2", "C2")):
-        ax.plot(a[f"pose_opt_{name}"][:, 0], a[f"pose_opt_{name}"][:, 1], c, lw=1,
-                label=f"{name} (optimal tracker)")
-        ax.plot(a[f"pose_nn_{name}"][:, 0], a[f"pose_nn_{name}"][:, 1], c, lw=0.6, ls=":",
-                label=f"{name} (source's NN)")
-    ax.plot(a["ref"][:, 0], a["ref"][:, 1], **(REFERENCE_STYLE | {"label": "leader reference"}))
-    ax.set(xlabel="X [m]", ylabel="Y [m]", title="Wedge formation paths", aspect="equal")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5))  # Fig. 24 analogue
+    for ax, key, what in ((axes[0], "nn", "source's NN"), (axes[1], "nn_fair", "fair NN")):
+        for name, c in (("leader", "C0"), ("F1", "C1"), ("F2", "C2")):
+            ax.plot(a[f"pose_opt_{name}"][:, 0], a[f"pose_opt_{name}"][:, 1], c, lw=1,
+                    label=f"{name} (optimal tracker)")
+            ax.plot(a[f"pose_{key}_{name}"][:, 0], a[f"pose_{key}_{name}"][:, 1], c, lw=0.6,
+                    ls=":", label=f"{name} ({what})")
+        ax.plot(a["ref"][:, 0], a["ref"][:, 1],
+                **(REFERENCE_STYLE | {"label": "leader reference"}))
+        ax.set(xlabel="X [m]", ylabel="Y [m]", aspect="equal",
+               title=f"Wedge formation paths: optimal tracker vs {what}")
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
     figs["xy_paths"] = fig
     fig, axes = plt.subplots(2, 1, figsize=(6, 5), sharex=True)  # Fig. 25 analogue
     for ax, name in zip(axes, ("leader", "F1"), strict=True):
@@ -386,10 +390,15 @@ def plot(result: Result) -> dict:
     figs["critic_formation"] = fig
     W_s = a["W_ec_study"]
     k = np.arange(len(W_s))
-    figs["critic_study"] = match_with_error(
+    fig = match_with_error(
         k, W_s, np.broadcast_to(w_star, W_s.shape), list(FEATURES), xlabel="k [step]",
         ylabel="critic weight [-]", discrete=True, reference_label="DARE",
         title="Critic study (deterministic transitions) vs the DARE")
+    low = fig.axes[1]  # W = 0 = 2 P12 before the first update: keep the floor readable
+    low.set_ylim(1e-6, 10.0)
+    low.axhline(B1_TOLERANCE, color="tab:red", ls=":", lw=1.2, label="B1 tolerance 0.01")
+    low.legend(fontsize=7, loc="upper right")
+    figs["critic_study"] = fig
     return figs
 
 

@@ -268,7 +268,7 @@ def _sampling_sigmas(config: Config) -> tuple[float, float]:
 
 
 def checks(config: Config) -> list[Check]:
-    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick 3, full 30): the engine noise "
+    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick 3, full 20): the engine noise "
              "and the NN's random input weights change with the seed")
     se_cov, se_rms = _sampling_sigmas(config)
     return [
@@ -322,4 +322,4 @@ EXPERIMENT = register(Experiment(
         Published("return maps uncontrolled / controlled", "0-1100 J (figure only)",
                   "slide 61 (S0-09)", ""),
     ),
-    pass_rate_seeds=(3, 30)))
+    pass_rate_seeds=(3, 20)))

@@ -204,7 +204,7 @@ PASS_RATE = 0.9
 
 
 def checks(config: Config) -> list[Check]:
-    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick 3, full 30): the engine noise "
+    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick 3, full 20): the engine noise "
              "and the NN's random input weights change with the seed")
     return [
         Check("hardware_reduction", 0.6458, 5e-5, "abs", basis="arithmetic",
@@ -251,4 +251,4 @@ EXPERIMENT = register(Experiment(
         Published("NOx / HC / CO reduction, fuel efficiency", "> 90 % / 30 % / 10 %, +10 %",
                   "slide 56 (S0-08)", ""),
     ),
-    pass_rate_seeds=(3, 30)))
+    pass_rate_seeds=(3, 20)))

@@ -1,11 +1,14 @@
 """shih2008_egr (S0-09): effects of controller and enrichment separated, observer closed form,
-the observer output estimate y^ recorded by run_closed_loop, hardware numbers disclosed."""
+the observer output estimate y^ recorded by run_closed_loop, hardware numbers disclosed, the
+checks judged against fair baselines (pass rates over seeds) and closed forms."""
 
 import numpy as np
 import pytest
 
 from adpkit.applications.engine import DawEngine, egr_engine
 from adpkit.applications.engine_controller import EngineController, run_closed_loop
+from adpkit.reproductions import get_experiment
+from adpkit.reproductions._runner import evaluate_checks, run_experiment
 
 NAME = "shih2008_egr"
 
@@ -15,7 +18,6 @@ def test_controller_and_enrichment_effects_are_ordered(quick_run):
     # uncontrolled > controller alone > enrichment alone > both (same noise)
     assert (m["cov_uncontrolled"] > m["cov_controller_alone"] > m["cov_enrichment_alone"]
             > m["cov_controlled"]), m
-    assert m["ratio_controlled"] == pytest.approx(m["cov_controlled"] / m["cov_uncontrolled"])
     # the enrichment does most of it: alone it is within 15 % of controller + enrichment
     assert m["ratio_controlled_vs_enrichment"] > 0.85
     # the controller alone restores the deterministic fixed point's mean heat release (+-1 %)
@@ -72,3 +74,76 @@ def test_notes_disclose_reconstruction_and_hardware_numbers(quick_run):
     for word in ("RECONSTRUCTION", "UNKNOWN", "NOT reproducible", "-4.76e-6", "-0.00229",
                  "secondary EGR-loop controller"):
         assert word in notes, word
+
+
+def test_same_fuel_baseline_gets_the_controllers_net_fuel(quick_run):
+    m = quick_run(NAME).result.metrics
+    # the controller alone adds net fuel, less than the 3.9 % enrichment; open loop, more fuel
+    # lowers the COV monotonically: enrichment alone < same fuel < uncontrolled
+    assert 0.0 < m["mean_u_over_MF_controller_alone"] < 0.039
+    assert m["cov_enrichment_alone"] < m["cov_same_fuel_open_loop"] < m["cov_uncontrolled"]
+
+
+def test_no_egr_cov_is_the_fuel_noise():
+    # closed form of the check cov_no_egr_over_noise: CE = 1 at phi = 1, so y = MF (1 + s xi)
+    eng = DawEngine(phi0=1.0, noise_AF=0.01, noise_MF=0.01)
+    d = eng.sample_noise(np.random.default_rng(7), (4000,))
+    y = eng.rollout(eng.fixed_point(), 4000, noise=d).heat_release
+    np.testing.assert_allclose(y[1:], eng.MF + d[:-1, 1], rtol=1e-6)
+
+
+def test_checks_state_bases_and_tolerances_from_the_run_length():
+    exp = get_experiment(NAME)
+    quick, full = (exp.checks(exp.make_config(quick=q)) for q in (True, False))
+    by = {c.metric: c for c in quick}
+    assert {c.metric for c in quick if c.basis == "pass_rate"} == {
+        "cov_uncontrolled", "ratio_controller_alone", "ratio_controller_alone_vs_same_fuel",
+        "ratio_controlled_vs_enrichment", "max_weight_norm"}
+    assert all(c.pass_rate == 0.9 for c in quick if c.basis == "pass_rate")
+    # 5 sampling sigmas: 1/sqrt(2N) over N = 1500 - 500 - 100 cycles (quick)
+    assert by["cov_no_egr_over_noise"].tolerance == pytest.approx(5 / np.sqrt(2 * 900))
+    tol_full = {c.metric: c.tolerance for c in full}
+    assert tol_full["cov_no_egr_over_noise"] < by["cov_no_egr_over_noise"].tolerance
+    assert tol_full["rms_e_x1_over_ar1"] < by["rms_e_x1_over_ar1"].tolerance
+    # the identity ratio_controlled = cov_controlled / cov_uncontrolled is no check
+    assert "ratio_controlled" not in by
+
+
+def test_same_fuel_check_fails_on_seed_0(quick_run):
+    """The strongest fair baseline of the controller alone beats it: the check fails (a finding
+    of the reconstruction, documented in the notes), the weaker baseline passes."""
+    rec = quick_run(NAME)
+    status = {c.metric: c.status for c in rec.checks}
+    assert status["ratio_controller_alone_vs_same_fuel"] == "fail"
+    assert status["ratio_controller_alone"] == "pass"
+    assert "does NOT do better than its extra fuel" in " ".join(rec.result.notes)
+
+
+def _pass_rates(quick: bool) -> dict[str, float]:
+    exp = get_experiment(NAME)
+    cfg = exp.make_config(quick=quick)
+    n = exp.n_seeds(quick)
+    rec = run_experiment(exp, cfg, seed=0, other_seeds=lambda: [
+        (s, exp.run(cfg, np.random.default_rng(s)).metrics) for s in range(1, n)])
+    assert all(len(c.seeds) == n for c in rec.checks if c.pass_rate is not None)
+    return {c.metric: c.value for c in rec.checks if c.pass_rate is not None}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("quick", [True, False])
+def test_pass_rates_over_seeds(quick):
+    rates = _pass_rates(quick)
+    for metric in ("cov_uncontrolled", "ratio_controller_alone",
+                   "ratio_controlled_vs_enrichment", "max_weight_norm"):
+        assert rates[metric] >= 0.9, (metric, rates)
+    assert rates["ratio_controller_alone_vs_same_fuel"] < 0.9, rates  # the documented FAIL
+
+
+def test_pass_rate_checks_judge_every_seed():
+    exp = get_experiment(NAME)
+    checks = exp.checks(exp.make_config(quick=True))
+    good = {"ratio_controller_alone": 0.8}
+    out = evaluate_checks([c for c in checks if c.metric == "ratio_controller_alone"], good,
+                          seed=0, other_seeds=[(1, {"ratio_controller_alone": 0.9}),
+                                               (2, {"ratio_controller_alone": 1.1})])
+    assert out[0].status == "fail" and out[0].seed_passed == (True, True, False)
