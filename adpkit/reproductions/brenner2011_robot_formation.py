@@ -29,14 +29,16 @@ actor's normalized step alpha_ea sigma e_a / (sigma^T sigma + 1) with sigma(e) =
 errors is ~alpha_ea |e|^2 ~ 1e-7 of the gap per step, so the feedback stays at K0 = -k / T (not
 the DARE gain -0.618 / T); scaling sigma so that the actor learns makes the coupled loop diverge
 (trials: step ~170-1200), because (2) the critic it follows is the windowed Bellman-residual
-least-squares fit of transitions driven by the probing noise: for e+ = a e + w its limit is
-(Q + R T^2 K^2) / 2 per axis (errors-in-variables bias; critic_ls_limit_*), not the value of
-the applied gain (Q + R T^2 K^2) / (1 - a^2) nor the DARE, and over 11 transitions it fluctuates
-by ~1. The critic study (critic_study_*) runs the same critic/actor code on the leader's
-reference with deterministic transitions instead (states re-drawn in a box every step, no probing
-noise, feedforward frozen): there it reaches the DARE weights and gain, so the implementation is
-right and the formation's miss is the excitation the method prescribes (probing noise on the
-dynamics, S0-07).
+least-squares fit of transitions driven by an unmodelled disturbance: the probing noise for the
+leader, for whom e+ = a e + w with white w gives the limit (Q + R T^2 K^2) / 2 per axis
+(errors-in-variables bias; critic_ls_limit_*), not the value of the applied gain
+(Q + R T^2 K^2) / (1 - a^2) nor the DARE; for the followers also the jitter of their slots (the
+leader's noisy heading on the 0.8 m lever arm), which biases the fit likewise, without that
+closed form. Over 11 transitions the fit fluctuates by ~1. The critic study (critic_study_*)
+runs the same critic/actor code on the leader's reference with deterministic transitions
+instead (states re-drawn in a box every step, no probing noise, feedforward frozen): there it
+reaches the DARE weights and gain, so the implementation is right and the formation's miss is
+the excitation the method prescribes (probing noise on the dynamics, S0-07).
 """
 
 from __future__ import annotations
@@ -364,7 +366,8 @@ def plot(result: Result) -> dict:
                                 ("feedback W_ea", "cost W_ec", "feedforward theta",
                                  "source's NN W"), line_styles(4), strict=True):
             plot_dt(ax, k, a[f"norm_{key}_{name}"], label=lab, color=st["color"])
-        ax.set(ylabel="weight norm [-]", title=name, yscale="symlog")
+        ax.set_yscale("symlog", linthresh=1e-4)  # the feedback weights are ~1e-3
+        ax.set(ylabel="weight norm [-]", title=name)
         ax.legend(fontsize=7, loc="lower right")
         ax.grid(alpha=0.3)
     axes[-1].set(xlabel="k [step]")
@@ -404,12 +407,15 @@ def plot(result: Result) -> dict:
 
 #: the ordering / the oracle match must hold on this fraction of the seeds
 PASS_RATE = 0.9
+#: (quick, full) number of seeds the pass rates are judged over
+PASS_RATE_SEEDS = (3, 20)
 #: seed-spec B1: tolerance of the same critic update (24)-(26) against its DARE weights
 B1_TOLERANCE = 0.01
 
 
 def checks(config: Config) -> list[Check]:
-    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick 3, full 20): probing noise and "
+    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick {PASS_RATE_SEEDS[0]}, full "
+             f"{PASS_RATE_SEEDS[1]}): probing noise and "
              "the NN's random input weights change with the seed")
     out = []
     for name in ("leader", "F1", "F2"):
@@ -467,4 +473,4 @@ EXPERIMENT = register(Experiment(
                                        "certainty-equivalent optimum of sum r_e"),
         Gap("cost_ratio_vs_lq_F1", "known-model LQ tracker, follower F1"),
     ),
-    pass_rate_seeds=(3, 20)))
+    pass_rate_seeds=PASS_RATE_SEEDS))

@@ -165,6 +165,8 @@ def plot(result: Result) -> dict:
 
 #: the NN must beat the PD loop on this fraction of the seeds (V(0) is random)
 PASS_RATE = 0.9
+#: (quick, full) number of seeds the pass rates are judged over
+PASS_RATE_SEEDS = (3, 20)
 
 
 def checks(config: Config) -> list[Check]:
@@ -173,8 +175,9 @@ def checks(config: Config) -> list[Check]:
               source="S1-01 / Lewis et al. 1996: the NN loop tracks no worse than the strongest "
                      "fair baseline, the better of the PD loop tau = K_v r and the same "
                      "controller with learning off (F = G = 0: tau = K_v r - v), same arm, "
-                     "gains and x0, second half of the run; holds on >= 90 % of seeds (quick 3, "
-                     "full 20: V(0) is drawn per seed)"),
+                     "gains and x0, second half of the run; holds on >= "
+                     f"{100 * PASS_RATE:g} % of seeds (quick {PASS_RATE_SEEDS[0]}, full "
+                     f"{PASS_RATE_SEEDS[1]}: V(0) is drawn per seed)"),
         Check("norm_W_over_emod_bound", 1.0, 0.0, "le", basis="theory",
               source="e-modification bound of the W^ tuning law (module docstring): ||W^(t)||_F"
                      " <= sup ||sigma^ - sigma^' V^^T x|| / kappa, evaluated along the run"),
@@ -194,6 +197,6 @@ EXPERIMENT = register(Experiment(
            "(deck 001 slide 3, seed-spec S1-01; arm of the Selmic-Lewis file)",
     published=(
         Published("tracking with bounded weights (no figure or number in the deck)",
-                  "qualitative", "deck 001 slide 3 (S1-01)", "rms_ratio_last_half"),
+                  "qualitative", "deck 001 slide 3 (S1-01)", "rms_ratio_vs_best_baseline"),
     ),
-    pass_rate_seeds=(3, 20)))
+    pass_rate_seeds=PASS_RATE_SEEDS))

@@ -254,6 +254,8 @@ def plot(result: Result) -> dict:
 
 #: pass rate of the seed-judged checks: the comparison must hold on >= 90 % of the seeds
 PASS_RATE = 0.9
+#: (quick, full) number of seeds the pass rates are judged over
+PASS_RATE_SEEDS = (3, 20)
 
 
 def _sampling_sigmas(config: Config) -> tuple[float, float]:
@@ -268,7 +270,8 @@ def _sampling_sigmas(config: Config) -> tuple[float, float]:
 
 
 def checks(config: Config) -> list[Check]:
-    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick 3, full 20): the engine noise "
+    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick {PASS_RATE_SEEDS[0]}, full "
+             f"{PASS_RATE_SEEDS[1]}): the engine noise "
              "and the NN's random input weights change with the seed")
     se_cov, se_rms = _sampling_sigmas(config)
     return [
@@ -322,4 +325,4 @@ EXPERIMENT = register(Experiment(
         Published("return maps uncontrolled / controlled", "0-1100 J (figure only)",
                   "slide 61 (S0-09)", ""),
     ),
-    pass_rate_seeds=(3, 20)))
+    pass_rate_seeds=PASS_RATE_SEEDS))

@@ -201,10 +201,13 @@ def plot(result: Result) -> dict:
 
 #: pass rate of the seed-judged checks: the comparison must hold on >= 90 % of the seeds
 PASS_RATE = 0.9
+#: (quick, full) number of seeds the pass rates are judged over
+PASS_RATE_SEEDS = (3, 20)
 
 
 def checks(config: Config) -> list[Check]:
-    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick 3, full 20): the engine noise "
+    seeds = (f"holds on >= {100 * PASS_RATE:g} % of seeds (quick {PASS_RATE_SEEDS[0]}, full "
+             f"{PASS_RATE_SEEDS[1]}): the engine noise "
              "and the NN's random input weights change with the seed")
     return [
         Check("hardware_reduction", 0.6458, 5e-5, "abs", basis="arithmetic",
@@ -251,4 +254,4 @@ EXPERIMENT = register(Experiment(
         Published("NOx / HC / CO reduction, fuel efficiency", "> 90 % / 30 % / 10 %, +10 %",
                   "slide 56 (S0-08)", ""),
     ),
-    pass_rate_seeds=(3, 20)))
+    pass_rate_seeds=PASS_RATE_SEEDS))
