@@ -321,6 +321,13 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "is) gives ratio_fair_nn_*; the source's NN (ratio_*) is a weak baseline; the "
         "known-model LQ tracker (exact feedforward, DARE gain) gives J_lq_* and the optimum of "
         "sum r_e (cost_ratio_vs_lq_*)",
+        "B5 ordering J_opt / J_NN: against the source's NN "
+        + ", ".join(f"{n} {metrics[f'ratio_{n}']:.2g}" for n in ("leader", "F1", "F2"))
+        + "; against the fair NN "
+        + ", ".join(f"{n} {metrics[f'ratio_fair_nn_{n}']:.3g}" for n in ("leader", "F1", "F2"))
+        + " (> 1: the fair NN tracks better; the 'optimal' tracker's feedback never leaves its "
+        "initial gain, so its edge over the source's NN is the prior knowledge of f_e's "
+        "identity part)",
         "NN controller u_NN = B^-1(K e - W^T sigma(V^T z)), z = [e, p_d], update "
         "W+ = W + alpha sigma e(k+1)^T - Gamma ||e(k+1)|| W: signs UNVERIFIED, chosen as "
         "gradient descent with e = p - p_d; K = 0.3, alpha = 0.05, Gamma = 0.01, 10 tanh units "
@@ -458,9 +465,9 @@ EXPERIMENT = register(Experiment(
         Published("J_total follower, NN controller (hardware)", "2635", "cost table (S0-10)",
                   "J_nn_F1"),
         Published("cost ratio optimal / NN, leader (hardware)", "0.654", "cost table (S0-10)",
-                  "ratio_fair_nn_leader"),
+                  "ratio_leader"),
         Published("cost ratio optimal / NN, follower (hardware)", "0.315", "cost table (S0-10)",
-                  "ratio_fair_nn_F1"),
+                  "ratio_F1"),
         Published("weights: feedback ~5e-3, cost ~0.02, feedforward ~0.1 over 200 s",
                   "figure only", "Fig. 25 (S0-10)", ""),
     ),
