@@ -41,6 +41,10 @@ def _print_checks(record) -> None:  # type: ignore[no-untyped-def]
     for c in record.checks:
         if c.status == "skipped":
             print(f"  SKIPPED  {c.metric}: not run: {c.reason}")
+        elif c.status == "known_failure":
+            value = (f"holds on {100 * c.value:.0f} % of {len(c.seeds)} seeds"
+                     if c.pass_rate is not None else f"= {c.value:.6g}")
+            print(f"  KNOWN FAILURE  {c.metric} {value}: {c.reason}")
         elif c.pass_rate is not None:
             print(f"  {c.status.upper() if c.status == 'fail' else c.status}  {c.metric}: "
                   f"holds on {100 * c.value:.0f} % of {len(c.seeds)} seeds ({c.tolerance})")
@@ -52,6 +56,8 @@ def _print_checks(record) -> None:  # type: ignore[no-untyped-def]
 
 def _verdict(record) -> str:  # type: ignore[no-untyped-def]
     text = "all checks pass" if record.passed else f"{record.n_failed} CHECK(S) FAIL"
+    if record.n_known_failures:
+        text += f", {record.n_known_failures} KNOWN FAILURE(S)"
     if record.n_skipped:
         text += f", {record.n_skipped} SKIPPED"
     return text
@@ -155,9 +161,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         write_summary(names[i:])
     n_fail = sum(not r.passed for r in records) + len(failures)
     n_skip = sum(r.n_skipped for r in records)
+    n_known = sum(r.n_known_failures for r in records)
     print(
         f"{len(records) + len(failures)} experiments in {time.perf_counter() - t_all:.1f}s, "
-        f"{n_fail} with failing checks or errors, {n_skip} checks skipped"
+        f"{n_fail} with failing checks or errors, {n_skip} checks skipped, {n_known} known "
+        "failures (claims not reproduced: see report.html)"
     )
     print(f"results: {out.resolve()}/<experiment>/")
     print(f"summary: {summary.resolve()}")

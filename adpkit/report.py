@@ -1,8 +1,9 @@
 """``report.html``: one self-contained page for the runs of ``adpkit reproduce`` (or ``report``).
 
 For each experiment the page shows its source (paper, slide or figure), what the seeds report
-beside what adpkit computed, the gap to the exact optimum, every check as pass, fail or skipped
-with its reason and basis, the notes (UNKNOWN and substituted items labelled) and the figures.
+beside what adpkit computed, the gap to the exact optimum, every check as pass, fail, skipped or
+known failure (a claim not reproduced) with its reason and basis, the notes (UNKNOWN and
+substituted items labelled) and the figures.
 Everything is inline: the CSS, and the figures as base64 PNG ``data:`` URIs (the SVG files lie
 beside the PNGs in the run folder). No script, no external resource: the page opens from a
 mail attachment as well as from the run folder.
@@ -46,6 +47,7 @@ th{background:#f3f3f3} td.num{font-family:ui-monospace,monospace;white-space:now
 .pass{background:#e3f5e1;color:#145214;font-weight:600}
 .fail{background:#fde2e1;color:#8a1010;font-weight:700}
 .skipped{background:#fff3cd;color:#6b4e00;font-weight:700}
+.known{background:#f0e0f7;color:#5a1470;font-weight:700}
 .banner{padding:.6em 1em;border-radius:4px;margin:.6em 0}
 .label{display:inline-block;font-size:.75em;font-weight:700;padding:0 .4em;margin-right:.3em;
 border-radius:3px;background:#6b4e00;color:#fff;text-transform:uppercase}
@@ -87,6 +89,8 @@ def _status_of(payload: Mapping[str, Any]) -> str:
     checks = payload.get("checks", [])
     if any((c.get("status") or ("pass" if c["passed"] else "fail")) == "fail" for c in checks):
         return "fail"
+    if any(c.get("status") == "known_failure" for c in checks):
+        return "known"
     if any(c.get("status") == "skipped" for c in checks):
         return "skipped"
     return "pass"
@@ -99,10 +103,14 @@ def _experiment_section(out: Path, p: Mapping[str, Any]) -> str:
     status = _status_of(p)
     n_fail = sum(check_cells(c)["status"] == "FAIL" for c in p["checks"])
     n_skip = sum(check_cells(c)["status"] == "SKIPPED" for c in p["checks"])
-    verdict = {"pass": "all checks pass", "fail": f"{n_fail} check(s) FAIL",
-               "skipped": f"passes, {n_skip} check(s) SKIPPED"}[status]
-    if status == "fail" and n_skip:
-        verdict += f", {n_skip} skipped"
+    n_known = sum(check_cells(c)["status"] == "KNOWN FAILURE" for c in p["checks"])
+    verdict = f"{n_fail} check(s) FAIL" if n_fail else "all other checks pass"
+    if not (n_fail or n_known):
+        verdict = "all checks pass"
+    if n_known:
+        verdict += f", {n_known} KNOWN FAILURE(S): a claim not reproduced"
+    if n_skip:
+        verdict += f", {n_skip} SKIPPED"
     parts = [f'<section id="{_esc(name)}" data-experiment="{_esc(name)}">',
              f'<h2>{_esc(name)} <span class="{status}" data-status="{status}">'
              f"{_esc(verdict)}</span></h2>",
@@ -137,7 +145,8 @@ def _experiment_section(out: Path, p: Mapping[str, Any]) -> str:
         parts.append('<tr><td colspan=7>this experiment defines no checks</td></tr>')
     for c in p["checks"]:
         cells = check_cells(c)
-        css = {"pass": "pass", "FAIL": "fail", "SKIPPED": "skipped"}[cells["status"]]
+        css = {"pass": "pass", "FAIL": "fail", "SKIPPED": "skipped",
+               "KNOWN FAILURE": "known"}[cells["status"]]
         parts.append(
             f'<tr class="check" data-experiment="{_esc(name)}" data-metric="{_esc(c["metric"])}"'
             f' data-value="{_esc(c["value"])}" data-status="{css}">'
@@ -179,6 +188,8 @@ def report_html(
     statuses = {str(p["experiment"]): _status_of(p) for p in payloads}
     n_fail = sum(s == "fail" for s in statuses.values()) + len(failures)
     n_skip = sum(check_cells(c)["status"] == "SKIPPED" for p in payloads for c in p["checks"])
+    n_known = sum(check_cells(c)["status"] == "KNOWN FAILURE" for p in payloads
+                  for c in p["checks"])
     head = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
             '<meta name="viewport" content="width=device-width, initial-scale=1">',
             "<title>adpkit reproduction report</title>", f"<style>{_CSS}</style></head><body>",
@@ -189,7 +200,9 @@ def report_html(
                     "</div>")
     verdict_css = "fail" if n_fail else ("skipped" if n_skip else "pass")
     head.append(f'<div class="banner {verdict_css}" id="verdict">{len(payloads)} experiments '
-                f"run, {n_fail} with failing checks or errors, {n_skip} checks skipped.</div>")
+                f"run, {n_fail} with failing checks or errors, {n_skip} checks skipped, "
+                f"{n_known} known failures (claims of the sources that adpkit does not "
+                "reproduce; each row says why).</div>")
     for name, why in failures.items():
         head.append(f'<div class="banner fail" data-error="{_esc(name)}"><b>{_esc(name)}</b> '
                     f"raised: {_esc(why)}</div>")

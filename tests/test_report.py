@@ -96,6 +96,23 @@ def test_a_real_experiment_broken_by_set_fails_everywhere(tmp_path, capsys):
                 f'data-value="{c["value"]}" data-status="fail"') in page
 
 
+def test_known_failures_are_shown_and_strict():
+    """A claim not reproduced is reported as a known failure and does not fail the run; if it
+    starts to pass, the run fails (the expectation is out of date)."""
+    from adpkit.reproductions._runner import evaluate_checks
+    from adpkit.reproductions.base import Check
+
+    known = Check("gap", 0.0, 0.1, "le", basis="baseline", source="baseline",
+                  known_failure="the reconstruction loses to the baseline")
+    (fails,) = evaluate_checks([known], {"gap": 0.5})
+    assert fails.status == "known_failure" and fails.reason.startswith("the reconstruction")
+    (passes,) = evaluate_checks([known], {"gap": 0.05})
+    assert passes.status == "fail" and "expectation is out of date" in passes.reason
+    rated = Check("gap", 0.0, 0.1, "le", pass_rate=0.9, source="rate", known_failure="loses")
+    (r,) = evaluate_checks([rated], {"gap": 0.5}, other_seeds=[(1, {"gap": 0.05})])
+    assert r.status == "known_failure" and r.value == 0.5
+
+
 def test_reproduce_set_needs_one_experiment(toy_env, tmp_path, capsys):
     rc = cli.main(["reproduce", "--quick", "--only", "report_toy", "sweep_toy", "--set",
                    "n=3", "--out", str(tmp_path)])

@@ -91,6 +91,10 @@ class RunRecord:
     def n_skipped(self) -> int:
         return sum(c.status == "skipped" for c in self.checks)
 
+    @property
+    def n_known_failures(self) -> int:
+        return sum(c.status == "known_failure" for c in self.checks)
+
 
 #: metrics of the other seeds of a run: [(seed, metrics), ...]; {} for a seed that raised
 SeedMetrics = list[tuple[int, dict[str, float]]]
@@ -115,8 +119,9 @@ def evaluate_checks(
             continue
         if c.pass_rate is None:
             ok = c.passed(value)
+            status, reason = _verdict(c, ok)
             out.append(CheckOutcome(c.metric, value, float(c.reference), c.describe_tolerance(),
-                                    ok, c.source, "pass" if ok else "fail", c.basis))
+                                    ok, c.source, status, c.basis, reason))
             continue
         values = tuple(float(m.get(c.metric, float("nan"))) for _, m in runs)
         oks = tuple(c.passed(v) for v in values)
@@ -124,12 +129,23 @@ def evaluate_checks(
         ok = rate >= c.pass_rate - 1e-12
         tol = (f"holds on ≥ {100 * c.pass_rate:g} % of {len(runs)} seeds "
                f"(per seed: {c.reference:.6g} {c.describe_tolerance()})")
+        status, reason = _verdict(c, ok)
         out.append(CheckOutcome(
-            c.metric, rate, float(c.pass_rate), tol, ok, c.source, "pass" if ok else "fail",
-            c.basis, pass_rate=c.pass_rate, seeds=tuple(s for s, _ in runs),
-            seed_values=values, seed_passed=oks,
+            c.metric, rate, float(c.pass_rate), tol, ok, c.source, status, c.basis, reason,
+            pass_rate=c.pass_rate, seeds=tuple(s for s, _ in runs), seed_values=values,
+            seed_passed=oks,
         ))
     return out
+
+
+def _verdict(c: Check, ok: bool) -> tuple[CheckStatus, str]:
+    """(status, reason) of a run check; a ``known_failure`` that passes fails (strict)."""
+    if not c.known_failure:
+        return ("pass" if ok else "fail"), ""
+    if ok:
+        return "fail", (f"listed as a known failure ({c.known_failure}) but it passes: the "
+                        "expectation is out of date")
+    return "known_failure", c.known_failure
 
 
 def about(experiment: Experiment) -> dict[str, Any]:
@@ -311,6 +327,7 @@ def metrics_payload(record: RunRecord) -> dict[str, Any]:
         "passed": record.passed,
         "n_failed": record.n_failed,
         "n_skipped": record.n_skipped,
+        "n_known_failures": record.n_known_failures,
         "notes": list(record.result.notes),
         "about": _jsonable(record.about),
         "seconds": round(record.seconds, 3),
@@ -518,9 +535,12 @@ def check_cells(c: dict[str, Any]) -> dict[str, str]:
         reference = f"{100 * float(c['reference']):.0f} %"
     else:
         value, reference = f"{float(c['value']):.6g}", f"{float(c['reference']):.6g}"
+    source = str(c["source"])
+    if c.get("reason"):
+        source = f"{c['reason']}; {source}"
     return {"value": value, "reference": reference,
-            "status": "pass" if status == "pass" else "FAIL",
-            "source": str(c["source"])}
+            "status": {"pass": "pass", "known_failure": "KNOWN FAILURE"}.get(status, "FAIL"),
+            "source": source}
 
 
 def scan_runs(out: str | os.PathLike[str]) -> tuple[list[dict[str, Any]], dict[str, str]]:

@@ -32,7 +32,7 @@ CheckMode = Literal["abs", "rel", "le", "ge", "true"]
 #: LQ tracker, the DARE critic); ``arithmetic`` arithmetic on printed constants (no reproduction)
 Basis = Literal["precision", "theory", "oracle", "pass_rate", "baseline", "arithmetic"]
 BASES: tuple[str, ...] = ("precision", "theory", "oracle", "pass_rate", "baseline", "arithmetic")
-CheckStatus = Literal["pass", "fail", "skipped"]
+CheckStatus = Literal["pass", "fail", "skipped", "known_failure"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,10 @@ class Check:
     the experiment's seeds (``Experiment.pass_rate_seeds``; ``basis`` is then ``"pass_rate"``).
     ``skip``: the check cannot run (a missing oracle); it is reported as ``skipped`` with this
     reason, never dropped. Build one with :meth:`skipped`.
+    ``known_failure``: the claim is NOT reproduced, and this says why (a finding about the
+    reconstructed method, with its evidence). The check still runs: failing, it is reported as
+    ``known_failure`` and does not fail the run; passing, it FAILS the run (the expectation is
+    out of date, like a strict xfail), so it can never silently stop being checked.
     """
 
     metric: str
@@ -58,6 +62,7 @@ class Check:
     basis: Basis | Literal[""] = ""
     pass_rate: float | None = None
     skip: str = ""
+    known_failure: str = ""
 
     def __post_init__(self) -> None:
         check_option("mode", self.mode, ("abs", "rel", "le", "ge", "true"))

@@ -425,20 +425,31 @@ def checks(config: Config) -> list[Check]:
              f"{PASS_RATE_SEEDS[1]}): probing noise and "
              "the NN's random input weights change with the seed")
     out = []
+    # measured over seeds (issue 10 notes): the optimal tracker does not beat the fair NN for
+    # the leader and F1 (quick and full) nor, in full-length runs, for F2 (85 % of 20 seeds)
+    not_reproduced = {"leader", "F1"} | ({"F2"} if config.n_steps >= 2000 else set())
     for name in ("leader", "F1", "F2"):
         hw = HARDWARE["leader" if name == "leader" else "follower"]
         out.append(Check(
             f"ratio_fair_nn_{name}", 1.0, 0.0, "le", pass_rate=PASS_RATE,
             source=f"B5 ordering optimal < NN against the fair NN (the decoded NN given the "
                    f"identity part of f_e that the optimal loop's u_e0 assumes; same noise, "
-                   f"same run; hardware ratio {hw[0] / hw[1]:.3f}); {seeds}"))
+                   f"same run; hardware ratio {hw[0] / hw[1]:.3f}); {seeds}",
+            known_failure=(
+                "B5 NOT reproduced: the reconstructed optimal tracker's actor barely moves "
+                "(step ~ alpha |e|^2 ~ 1e-7 at mm errors) and its critic is biased by the "
+                "probing noise, so it ties or loses against a fairly informed NN"
+                if name in not_reproduced else "")))
     out += [
         Check("critic_tail_error_vs_dare", 0.0, B1_TOLERANCE, "abs", pass_rate=PASS_RATE,
               source="oracle: the formation trackers' critics (mean over the last quarter, "
                      "worst robot) against [P11, 2 P12, P22] of the DARE of their LQ feedback "
                      "problem (exact to rounding); tolerance +-0.01 of seed-spec B1 for the "
-                     "same critic update (24)-(26); " + seeds + ". Expected to FAIL: the "
-                     "probing noise biases the critic (module docstring)"),
+                     "same critic update (24)-(26); " + seeds,
+              known_failure="the noise-driven windowed Bellman fit converges to a biased "
+                            "limit ((Q + R T^2 K^2)/2 for the leader), not to the DARE "
+                            "weights; on deterministic transitions the same code reaches them "
+                            "(critic_study_error_vs_dare)"),
         Check("critic_study_error_vs_dare", 0.0, B1_TOLERANCE, "abs", pass_rate=PASS_RATE,
               source="oracle: the same critic/actor code on deterministic transitions (critic "
                      "study, mean over the second half) against the DARE weights; tolerance "

@@ -288,7 +288,10 @@ def checks(config: Config) -> list[Check]:
         Check("ratio_controller_alone_vs_same_fuel", 1.0, 0.0, "le", pass_rate=PASS_RATE,
               source="strongest fair baseline of the controller alone: an open loop given its "
                      "net fuel (phi0 (1 + mean u / MF), same noise); below 1 means its "
-                     f"reduction is more than a hidden enrichment; {seeds}"),
+                     f"reduction is more than a hidden enrichment; {seeds}",
+              known_failure="NOT reproduced on the reconstructed EGR model: the controller "
+                            "alone adds ~0.6 % of MF and does worse than an open loop given "
+                            "the same fuel (ratio 1.12-1.24 over 20 seeds)"),
         Check("ratio_controlled_vs_enrichment", 1.0, 0.0, "le", pass_rate=PASS_RATE,
               source="baseline: control + enrichment no worse than the enrichment alone (open "
                      f"loop at phi0 (1 + enrichment), same noise); {seeds}"),
