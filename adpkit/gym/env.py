@@ -55,6 +55,7 @@ from adpkit.errors import (
     AdpkitError,
     DivergenceError,
     InvalidParameterError,
+    NotAvailableError,
     NotStabilizableError,
     ShapeError,
     UnknownOptionError,
@@ -430,6 +431,14 @@ class AdpkitEnv(gymnasium.Env[FloatArray, FloatArray]):
         self._x, self._done = x_next, truncated
         info = {"u": u.copy(), "stage_cost": c, "escaped": escaped}
         return x_next.copy(), -c, False, truncated, info
+
+    def render(self) -> None:
+        """Not available: adpkit environments have no renderer (``metadata["render_modes"]`` is
+        empty); plot trajectories with :mod:`adpkit.plots` instead."""
+        raise NotAvailableError(
+            "adpkit environments do not render; record the observations and plot them "
+            "(adpkit.plots) instead"
+        )
 
     def _initial_state(self, what: str, value: Any) -> FloatArray:
         x0 = as_float_array(what, value)

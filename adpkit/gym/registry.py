@@ -16,7 +16,9 @@ adpkit/RTAC-v0                     RTAC/TORA CT system, rk4, dt 0.1, tanh W    0
 =================================  ==========================================  =====  ====  =====
 
 "x0 in" is the half-width a of the uniform initial-state box [-a, a]^n, H the horizon, |u| <= the
-action box. Every id truncates an episode when a state leaves |x_i| <= 10. The action boxes do
+action box. Every id truncates an episode when a state leaves |x_i| <= 10. No id renders: a
+``render_mode`` (which ``gymnasium.make`` callers such as stable-baselines3 pass) is accepted and
+unused. The action boxes do
 not bind on the known optimal inputs from the x0 box (DARE gains: at most 1.9 for example 1,
 2.0 for offline example 1; converse-HJB u* = -(cos 2x1 + 2) x2: at most 3).
 
@@ -68,9 +70,12 @@ def _box(half: float, n: int) -> UniformSampler:
 
 
 def _no_render(render_mode: str | None) -> None:
-    if render_mode is not None:
+    """``render_mode`` is part of Gymnasium's make protocol (stable-baselines3's make_vec_env
+    passes "rgb_array"); adpkit environments do not render, so it is accepted and unused
+    (``env.render()`` raises)."""
+    if render_mode is not None and not isinstance(render_mode, str):
         raise InvalidParameterError(
-            f"adpkit environments do not render; render_mode must be None, got {render_mode!r}"
+            f"render_mode must be a string or None, got {type(render_mode).__name__}"
         )
 
 

@@ -27,6 +27,7 @@ from adpkit.errors import (  # noqa: E402
     AdpkitError,
     InvalidParameterError,
     NonFiniteError,
+    NotAvailableError,
     ShapeError,
     UnknownOptionError,
 )
@@ -445,9 +446,12 @@ def test_reset_refuses_bad_options(options, error, match):
         env.reset(options=options)
 
 
-def test_registered_ids_refuse_rendering_and_unknown_arguments():
-    with pytest.raises(InvalidParameterError, match="render"):
-        gymnasium.make("adpkit/DierksOnlineExample1-v0", render_mode="human")
+def test_registered_ids_do_not_render_and_refuse_unknown_arguments():
+    # stable-baselines3's make_vec_env passes render_mode="rgb_array": accepted, unused
+    env = gymnasium.make("adpkit/DierksOnlineExample1-v0", render_mode="rgb_array")
+    assert env.unwrapped.render_mode is None
+    with pytest.raises(NotAvailableError, match="do not render"):
+        env.unwrapped.render()
     with pytest.raises(TypeError):
         gymnasium.make("adpkit/DierksOnlineExample1-v0", horizn=10)
     assert gymnasium.make("adpkit/ConverseHJB-v0", horizon=7).unwrapped.model.horizon == 7
