@@ -346,7 +346,7 @@ def table(results: dict[tuple[str, str], list[Run]], problems: tuple[Problem, ..
             flags = "".join(sorted({f" ({r.failed})" for r in runs if r.failed}))
             lines.append(
                 f"{p.label:<22} {name:<17} {len(runs):>5} {runs[0].budget:>7} {text:>34} "
-                f"{finals:>11.4f} {wall:>9.1f} {factor:>9}{flags}")
+                f"{finals:>11.4f} {wall:>9.1f} {factor:>9}{flags}".rstrip())
     return lines
 
 
@@ -359,9 +359,12 @@ def notes(evaluators: dict[str, Evaluator], results: dict[tuple[str, str], list[
         out.append(f"{p.label}: {p.env_id}, reference {p.reference}, mean episode cost "
                    f"{ev.J_ref:.6g} on {N_EVAL} states; cost ratio of the initial control u0 = "
                    f"{list(p.u0)} x: {u0:.4f}")
-        if p.reference == "DARE":
+        ran_sb3 = any((p.key, algo) in results for algo in ("SAC", "PPO"))
+        if p.reference == "DARE" and ran_sb3:
             A, B = ev.model.system.A, ev.model.system.B  # type: ignore[attr-defined]
             for algo, gamma in (("SAC", 0.99), ("PPO", PPO_ZOO["gamma"])):
+                if (p.key, algo) not in results:
+                    continue
                 K = dare(np.sqrt(gamma) * A, np.sqrt(gamma) * B, np.eye(2), np.eye(1)).K
                 floor = ev.ratio(lambda x, K=K: -x @ K.T)
                 out.append(f"  {algo} optimizes the discounted cost (gamma = {gamma}); the best "
@@ -371,11 +374,15 @@ def notes(evaluators: dict[str, Evaluator], results: dict[tuple[str, str], list[
     return out
 
 
-def write_results(path: Path, lines: list[str], command: str) -> None:
+def write_results(path: Path, lines: list[str], command: str, partial: str = "") -> None:
+    """Replace this benchmark's section of ``path`` (between BEGIN and END; appended when
+    absent) by the table; written atomically. ``partial`` says how a run differs from the full
+    benchmark."""
     stamp = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
     cpu = f"{platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs"
+    head = [f"**Partial run, not the full benchmark**: {partial}.", ""] if partial else []
     body = "\n".join([
-        BEGIN, "## RL data efficiency (`benchmarks/rl_data_efficiency.py`)", "",
+        BEGIN, "## RL data efficiency (`benchmarks/rl_data_efficiency.py`)", "", *head,
         f"`{command}` ({stamp}, {cpu}):", "", "```", *lines, "```", END, ""])
     text = path.read_text() if path.exists() else "# Benchmark results\n\n"
     if BEGIN in text and END in text:
@@ -386,6 +393,24 @@ def write_results(path: Path, lines: list[str], command: str) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(text)
     tmp.replace(path)
+
+
+def _partial(args: argparse.Namespace, chosen: tuple[str, ...],
+             problems: tuple[Problem, ...]) -> str:
+    """How this run differs from the full benchmark ("" when it is the full one)."""
+    out = []
+    if args.quick:
+        out.append("quick mode (tiny budgets, 1 seed)")
+    missing = [n for n in LEARNERS if n not in chosen]
+    if missing:
+        out.append("not run: " + ", ".join(missing))
+    if len(problems) < len(PROBLEMS):
+        out.append("problems: " + ", ".join(p.key for p in problems))
+    if args.seeds is not None and args.seeds != FULL.seeds:
+        out.append(f"{args.seeds} seed(s)")
+    if args.sb3_steps is not None and args.sb3_steps != FULL.sb3_steps:
+        out.append(f"SB3 budget {args.sb3_steps} steps")
+    return "; ".join(out)
 
 
 def main(argv: list[str] | None = None) -> list[str]:
@@ -448,7 +473,7 @@ def main(argv: list[str] | None = None) -> list[str]:
     if path is not None and not args.no_write:
         command = "python benchmarks/rl_data_efficiency.py" + (
             " " + " ".join(argv) if argv else "")
-        write_results(path, lines, command)
+        write_results(path, lines, command, _partial(args, chosen, problems))
         print(f"results written to {path}")
     return lines
 

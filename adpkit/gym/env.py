@@ -369,6 +369,7 @@ class AdpkitEnv(gymnasium.Env[FloatArray, FloatArray]):
         (x0 (n,) float64, {})
         """
         super().reset(seed=seed)
+        self._done = True  # a reset that fails leaves no episode running
         state = None
         if options is not None:
             if not isinstance(options, dict):

@@ -71,7 +71,8 @@ def test_quick_mode_runs_every_learner_and_writes_the_table(bench, tmp_path):
     pytest.importorskip("stable_baselines3", reason="stable-baselines3 (the 'bench' extra)")
     path = tmp_path / "results.md"
     lines = bench.main(["--quick", "--results", str(path)])
-    rows = [line for line in lines if line.startswith("example")]
+    start = next(i for i, line in enumerate(lines) if line.startswith("---")) + 1
+    rows = lines[start:lines.index("", start)]
     # Q-learning on example 1 only (a linear-quadratic method): 5 + 4 rows
     assert len(rows) == 9
     q_row = next(r for r in rows if "Q-learning" in r)
@@ -79,3 +80,4 @@ def test_quick_mode_runs_every_learner_and_writes_the_table(bench, tmp_path):
     assert "12 [12, 12]" in q_row
     text = path.read_text()
     assert bench.BEGIN in text and q_row in text and "--quick" in text
+    assert "Partial run" in text and "quick mode" in text
