@@ -465,8 +465,11 @@ def main(argv: list[str] | None = None) -> list[str]:
                 run = runners[name](p, ev, s, seed)
                 results.setdefault((p.key, name), []).append(run)
                 hit = run.steps_to_target()
+                best = int(np.argmin(run.ratios)) if run.ratios else 0
                 print(f"  {p.key} {name} seed {seed}: steps to 1 % {hit}, final ratio "
-                      f"{run.final:.4f}, wall {run.wall:.1f} s", flush=True)
+                      f"{run.final:.4f}, best {min(run.ratios, default=np.nan):.4f} at "
+                      f"{run.steps[best] if run.ratios else 0} steps, wall {run.wall:.1f} s",
+                      flush=True)
     lines = table(results, problems) + [""] + notes(evaluators, results, problems)
     print("\n".join(lines))
     path = args.results if args.results is not None else (None if args.quick else RESULTS)
