@@ -160,7 +160,7 @@ def as_real(name: str, value: Any) -> float:
         try:
             return float(value)
         except OverflowError:
-            return math.copysign(math.inf, value)
+            return math.inf if value > 0 else -math.inf  # copysign would overflow too
     arr = None
     if not isinstance(value, bool | np.bool_ | str | bytes):
         try:

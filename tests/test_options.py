@@ -144,3 +144,11 @@ def test_resolve_options_keywords_and_refusals():
         resolve_options(_Demo, None, {"tolerance": 1.0})
     with pytest.raises(InvalidParameterError, match="keywords instead of a mapping"):
         resolve_options(_Demo, {"tol": 1.0}, {})  # type: ignore[arg-type]
+
+
+def test_integers_beyond_the_float_range_are_refused_by_name():
+    from adpkit._validation import check_positive
+
+    for huge in (10**400, -(10**400)):  # float(huge) overflows: the check names dt, no raw error
+        with pytest.raises(InvalidParameterError, match="dt must be finite"):
+            check_positive("dt", huge)

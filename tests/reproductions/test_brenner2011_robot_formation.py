@@ -12,7 +12,7 @@ from adpkit.applications.unicycle import LookAheadUnicycle, reference_circle
 from adpkit.bases.neural import SigmoidLayerBasis
 from adpkit.reproductions import brenner2011_robot_formation as mod
 from adpkit.reproductions import get_experiment
-from adpkit.reproductions._runner import run_experiment
+from tests.reproductions.seeds import over_seeds
 
 NAME = "brenner2011_robot_formation"
 ROBOT = LookAheadUnicycle(T=0.1, d=0.15, inputs="world")
@@ -61,7 +61,7 @@ def test_formation_critic_misses_the_dare_and_the_study_reaches_it(quick_run):
     rec = quick_run(NAME)
     m = rec.result.metrics
     status = {c.metric: c.status for c in rec.checks}
-    assert status["critic_tail_error_vs_dare"] == "fail"  # documented: the method's excitation
+    assert status["critic_tail_error_vs_dare"] == "known_failure"  # the method's excitation
     assert status["critic_study_error_vs_dare"] == "pass"
     assert "FAILS" in " ".join(rec.result.notes)
     # the leader's actor stays at K0 = -13 (DARE gain -6.18); its critic sits near the
@@ -104,8 +104,7 @@ def test_pass_rates_over_seeds(quick):
     exp = get_experiment(NAME)
     cfg = exp.make_config(quick=quick)
     n = exp.n_seeds(quick)
-    rec = run_experiment(exp, cfg, seed=0, other_seeds=lambda: [
-        (s, exp.run(cfg, np.random.default_rng(s)).metrics) for s in range(1, n)])
+    rec = over_seeds(exp, cfg, range(1, n))
     rates = {c.metric: c.value for c in rec.checks}
     assert all(len(c.seeds) == n for c in rec.checks)
     assert rates["critic_study_error_vs_dare"] >= 0.9

@@ -11,6 +11,7 @@ from adpkit.learners.identifier import IdentifierOptions
 from adpkit.reproductions import get_experiment
 from adpkit.reproductions._runner import run_experiment
 from adpkit.solvers.hdp import HDPOptions
+from tests.reproductions.seeds import over_seeds
 
 
 def test_linear_quick_meets_b3_with_margin(quick_run):
@@ -28,8 +29,7 @@ def _with_seeds(name: str, quick: bool, **kw):
     exp = get_experiment(name)
     cfg = exp.make_config(quick=quick)
     n = exp.n_seeds(quick)
-    return run_experiment(exp, cfg, seed=0, other_seeds=lambda: [
-        (s, exp.run(cfg, np.random.default_rng(s)).metrics) for s in range(1, n)], **kw)
+    return over_seeds(exp, cfg, range(1, n), **kw)
 
 
 @pytest.mark.slow

@@ -3,13 +3,13 @@ test_all_experiments.py, test_report_standards.py)."""
 
 import dataclasses
 
-import numpy as np
 import pytest
 
 from adpkit.errors import InvalidParameterError
 from adpkit.learners.online_regulator import OnlineRegulatorOptions
 from adpkit.reproductions._runner import run_experiment
 from adpkit.reproductions.base import get_experiment
+from tests.reproductions.seeds import over_seeds
 
 NAME = "dierks2012_online_regulation_linear"
 
@@ -17,8 +17,7 @@ NAME = "dierks2012_online_regulation_linear"
 def seeds_run(exp, config, n_seeds):
     """run_experiment at seed 0 with the pass-rate checks judged over seeds 0..n_seeds-1
     (adpkit.sweep.run_with_seeds does the same through the sweep store once it exists)."""
-    return run_experiment(exp, config, seed=0, other_seeds=lambda: [
-        (s, exp.run(config, np.random.default_rng(s)).metrics) for s in range(1, n_seeds)])
+    return over_seeds(exp, config, range(1, n_seeds))
 
 
 def test_quick_metrics(quick_run):

@@ -20,6 +20,7 @@ from adpkit.reproductions.dierks2012_online_regulation_nonlinear import (
 )
 from adpkit.simulate import simulate
 from adpkit.systems.jagannathan import DierksOnlineNonlinear
+from tests.reproductions.seeds import over_seeds
 
 NAME = "dierks2012_online_regulation_nonlinear"
 
@@ -165,8 +166,7 @@ def _seeds_run(quick):
     exp = get_experiment(NAME)
     cfg = exp.make_config(quick=quick)
     n = exp.n_seeds(quick)
-    return n, run_experiment(exp, cfg, seed=0, other_seeds=lambda: [
-        (s, exp.run(cfg, np.random.default_rng(s)).metrics) for s in range(1, n)])
+    return n, over_seeds(exp, cfg, range(1, n))
 
 
 @pytest.mark.slow

@@ -13,6 +13,7 @@ import scipy.linalg as sla
 from adpkit.reproductions import get_experiment
 from adpkit.reproductions._runner import run_experiment
 from adpkit.solvers.lqr import Exploration, LQROptions
+from tests.reproductions.seeds import over_seeds
 
 NAME = "jagannathan_lqr_pi_vi"
 ALGS = ("pi_model", "vi_model", "pi_data", "vi_data", "actor_critic", "q_learning")
@@ -84,8 +85,7 @@ def test_pass_rate_checks_over_three_seeds():
     exp = get_experiment(NAME)
     cfg = exp.make_config(quick=True)
     assert exp.n_seeds(True) == 3
-    rec = run_experiment(exp, cfg, seed=0, other_seeds=lambda: [
-        (s, exp.run(cfg, np.random.default_rng(s)).metrics) for s in (1, 2)])
+    rec = over_seeds(exp, cfg, (1, 2))
     rated = [c for c in rec.checks if c.pass_rate is not None]
     assert {c.metric for c in rated} >= {f"{a}_P_rel_error" for a in ALGS[2:]}
     for c in rated:
@@ -137,8 +137,7 @@ def test_full_mode_pass_rates_over_30_seeds():
     cfg = exp.make_config(quick=False)
     n = exp.n_seeds(False)
     assert n >= 20
-    rec = run_experiment(exp, cfg, seed=0, figures=False, other_seeds=lambda: [
-        (s, exp.run(cfg, np.random.default_rng(s)).metrics) for s in range(1, n)])
+    rec = over_seeds(exp, cfg, range(1, n), figures=False)
     for c in rec.checks:
         if c.pass_rate is not None:
             assert len(c.seeds) == n and all(c.seed_passed), c

@@ -10,7 +10,8 @@ from adpkit.applications.nn_robot_controller import (
 )
 from adpkit.applications.robot_arm import TwoLinkArm
 from adpkit.reproductions import get_experiment
-from adpkit.reproductions._runner import evaluate_checks, run_experiment
+from adpkit.reproductions._runner import evaluate_checks
+from tests.reproductions.seeds import over_seeds
 
 NAME = "lewis1996_nn_robot_arm"
 
@@ -82,7 +83,6 @@ def test_pass_rates_over_seeds(quick):
     exp = get_experiment(NAME)
     cfg = exp.make_config(quick=quick)
     n = exp.n_seeds(quick)
-    rec = run_experiment(exp, cfg, seed=0, other_seeds=lambda: [
-        (s, exp.run(cfg, np.random.default_rng(s)).metrics) for s in range(1, n)])
+    rec = over_seeds(exp, cfg, range(1, n))
     assert all(len(c.seeds) == n for c in rec.checks if c.pass_rate is not None)
     assert rec.passed, [(c.metric, c.value) for c in rec.checks if c.status != "pass"]

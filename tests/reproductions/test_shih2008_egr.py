@@ -8,7 +8,8 @@ import pytest
 from adpkit.applications.engine import DawEngine, egr_engine
 from adpkit.applications.engine_controller import EngineController, run_closed_loop
 from adpkit.reproductions import get_experiment
-from adpkit.reproductions._runner import evaluate_checks, run_experiment
+from adpkit.reproductions._runner import evaluate_checks
+from tests.reproductions.seeds import over_seeds
 
 NAME = "shih2008_egr"
 
@@ -114,7 +115,7 @@ def test_same_fuel_check_fails_on_seed_0(quick_run):
     of the reconstruction, documented in the notes), the weaker baseline passes."""
     rec = quick_run(NAME)
     status = {c.metric: c.status for c in rec.checks}
-    assert status["ratio_controller_alone_vs_same_fuel"] == "fail"
+    assert status["ratio_controller_alone_vs_same_fuel"] == "known_failure"
     assert status["ratio_controller_alone"] == "pass"
     assert "does NOT do better than its extra fuel" in " ".join(rec.result.notes)
 
@@ -123,8 +124,7 @@ def _pass_rates(quick: bool) -> dict[str, float]:
     exp = get_experiment(NAME)
     cfg = exp.make_config(quick=quick)
     n = exp.n_seeds(quick)
-    rec = run_experiment(exp, cfg, seed=0, other_seeds=lambda: [
-        (s, exp.run(cfg, np.random.default_rng(s)).metrics) for s in range(1, n)])
+    rec = over_seeds(exp, cfg, range(1, n))
     assert all(len(c.seeds) == n for c in rec.checks if c.pass_rate is not None)
     return {c.metric: c.value for c in rec.checks if c.pass_rate is not None}
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from adpkit.reproductions import get_experiment
-from adpkit.reproductions._runner import evaluate_checks, run_experiment
+from adpkit.reproductions._runner import evaluate_checks
+from tests.reproductions.seeds import over_seeds
 
 NAME = "vance2008_lean_engine"
 
@@ -60,8 +61,7 @@ def test_pass_rates_over_seeds(quick):
     exp = get_experiment(NAME)
     cfg = exp.make_config(quick=quick)
     n = exp.n_seeds(quick)
-    rec = run_experiment(exp, cfg, seed=0, other_seeds=lambda: [
-        (s, exp.run(cfg, np.random.default_rng(s)).metrics) for s in range(1, n)])
+    rec = over_seeds(exp, cfg, range(1, n))
     rated = [c for c in rec.checks if c.pass_rate is not None]
     assert rated and all(len(c.seeds) == n for c in rated)
     assert rec.passed, [(c.metric, c.value) for c in rec.checks if c.status != "pass"]
