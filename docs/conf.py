@@ -109,9 +109,11 @@ API_MODULES = {
                      "adpkit.applications.unicycle", "adpkit.applications.formation",
                      "adpkit.applications.robot_arm", "adpkit.applications.nn_robot_controller"],
     "experiments": ["adpkit.reproductions.base"],  # the extension API, not the experiments
+    "gym": ["adpkit.gym.env", "adpkit.gym.plant", "adpkit.gym.registry"],
+    "tooling": ["adpkit.plots", "adpkit.report", "adpkit.sweep"],
 }
 PUBLIC_PACKAGES = ["adpkit", "adpkit.systems", "adpkit.costs", "adpkit.bases", "adpkit.oracles",
-                   "adpkit.reproductions"]
+                   "adpkit.reproductions", "adpkit.gym"]
 
 
 def module_members(module_name: str) -> list[str]:
