@@ -7,7 +7,6 @@
 
 import pytest
 
-from adpkit.plots import pyplot, unlabelled_axes
 from adpkit.reproductions import BASES, get_experiment, registry
 
 NAMES = sorted(registry())
@@ -45,14 +44,27 @@ def test_experiment_names_source_and_published_numbers(name, quick_run):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_every_axis_of_every_figure_is_labelled(name, quick_run):
+def test_every_axis_of_every_figure_is_labelled(name, quick_run, figure_problems):
     exp = get_experiment(name)
     assert exp.plot is not None, f"{name} draws no figure"
-    plt = pyplot()
-    figs = exp.plot(quick_run(name).result)
-    try:
-        problems = {key: unlabelled_axes(fig) for key, fig in figs.items()}
-    finally:
-        for fig in figs.values():
-            plt.close(fig)
+    folder = quick_run(name).folder
+    problems = figure_problems[name]  # the written figures, inspected as they were drawn
+    assert problems and all((folder / f"{key}.png").is_file() for key in problems)
     assert not any(problems.values()), {k: v for k, v in problems.items() if v}
+
+
+def test_the_axis_rule_catches_missing_labels_and_units():
+    from adpkit.plots import pyplot, unlabelled_axes
+
+    plt = pyplot()
+    fig, (a, b) = plt.subplots(2, 1, sharex=True)
+    try:
+        a.plot([0, 1], [0, 1])
+        a.set_ylabel("x1")  # no unit
+        b.plot([0, 1], [1, 0])
+        b.set(xlabel="t [s]", ylabel="u [N]")  # the shared x label counts for the top panel
+        assert unlabelled_axes(fig) == ["axes 0: y label 'x1' has no [unit]"]
+        b.set_ylabel("")
+        assert "axes 1: no y label" in unlabelled_axes(fig)
+    finally:
+        plt.close(fig)
