@@ -29,6 +29,7 @@ import numpy as np
 
 from adpkit.bases import QuadraticBasis
 from adpkit.costs import TanhSaturatedCost
+from adpkit.errors import NotAvailableError
 from adpkit.mesh import grid_mesh
 from adpkit.oracles import care
 from adpkit.oracles.finite_horizon import riccati_de
@@ -191,8 +192,9 @@ def run(config: Config, rng: np.random.Generator) -> Result:
         "above the NLP, better than the NN: the quadratic basis fitted to the non-quadratic "
         "W(u) on the mesh compromises where the optimum is nearly LQ")
     # and from x0, where the bound is active
-    c0, _ = nlp_comparison(res_short, system, cost, x0[None, :], S, config.nlp_intervals)
-    assert c0 is not None
+    c0, why = nlp_comparison(res_short, system, cost, x0[None, :], S, config.nlp_intervals)
+    if c0 is None:  # the comparison from the random states ran, so this one should too
+        raise NotAvailableError(f"the NLP comparison from x0 could not run: {why}")
     J_lq0, _ = _saturated_lq_cost(system, cost, config, x0[None, :], config.nlp_horizon)
     metrics.update({
         "x0_nlp_gap_pct": float(c0["gap_pct"][0]),

@@ -116,7 +116,7 @@ class BothModels:
     known: HDPSolution
     cost_states: np.ndarray
     #: the exploration data (X, U, X_next) the identifier was trained on (for baselines)
-    data: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    data: tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def hdp_on_both_models(

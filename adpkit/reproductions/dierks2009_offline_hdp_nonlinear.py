@@ -135,7 +135,6 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     half = hdp(system, cost, PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5),
                mesh(c.region_half_width / 2, c.mesh_per_axis), options=c.hdp)
     J_opt, nlp_grad = dt_optimal_costs(system, cost, x0s, c.cost_horizon, J_kn.inputs)
-    assert b.data is not None
     A_ls, B_ls = least_squares_linear_model(*b.data)
     ls = dare(A_ls, B_ls, cost.Q, cost.R)
     J_ls = simulate(system, linear_policy(ls.K), x0s, c.cost_horizon, cost)
