@@ -47,6 +47,7 @@ from adpkit.applications.engine_controller import (
     EngineControllerOptions,
     run_closed_loop,
 )
+from adpkit.reproductions._engine_figures import return_maps, switch_on_axes
 from adpkit.reproductions.base import Check, Experiment, Published, Result, register
 
 
@@ -192,7 +193,6 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     return Result(metrics=metrics, arrays=arrays, notes=notes)
 
 
-Y_UNIT = "[fuel mass, AF = 1]"
 
 
 def plot(result: Result) -> dict:
@@ -202,31 +202,8 @@ def plot(result: Result) -> dict:
     a = result.arrays
     on = int(a["switch_on"])
     figs = {}
-    fig, axs = plt.subplots(2, 2, figsize=(8, 7.5), sharex=True, sharey=True)
-    for ax, key, title, color in (
-            (axs[0, 0], "y_uncontrolled", "uncontrolled", "tab:gray"),
-            (axs[0, 1], "y_controlled", "controller + enrichment", "tab:blue"),
-            (axs[1, 0], "y_controller_alone", "controller alone", "tab:green"),
-            (axs[1, 1], "y_enrichment_alone", "enrichment alone", "tab:orange")):
-        y = a[key][on:]  # a return map is a set of points: markers, never a curve
-        ax.plot(y[:-1], y[1:], ".", ms=2, color=color, label=title)
-        ax.set(xlabel=f"y(k) {Y_UNIT}", ylabel=f"y(k+1) {Y_UNIT}", title=f"EGR 18 %, {title}")
-        ax.legend(fontsize=7, loc="upper left", markerscale=4)
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    figs["return_maps"] = fig
-    w = int(a["y_controlled"].shape[0])
-    k = np.arange(w)
-    sl = slice(max(on - 500, 0), min(on + 500, w))
-    fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    plot_dt(axs[0], k[sl], a["y_uncontrolled"][sl], label="uncontrolled", color="tab:gray")
-    plot_dt(axs[0], k[sl], a["y_controlled"][sl], label="controller + enrichment",
-            color="tab:blue")
-    for ax in axs:
-        ax.axvline(on, **(REFERENCE_STYLE | {"label": "control switched on"}))
-        ax.grid(alpha=0.3)
-    axs[0].set(ylabel=f"y(k) {Y_UNIT}", title="Heat release around the switch-on")
-    axs[0].legend(fontsize=7, loc="lower left")
+    figs["return_maps"] = return_maps(a, on, "EGR 18 %")
+    fig, axs, k, sl = switch_on_axes(a, on, "lower left")
     plot_dt(axs[1], k[sl], a["u"][sl] / float(a["MF"]), label="controller + enrichment",
             color="tab:blue")
     plot_dt(axs[1], k[sl], a["u_controller_alone"][sl] / float(a["MF"]),

@@ -34,6 +34,7 @@ from adpkit.applications.engine_controller import (
     EngineControllerOptions,
     run_closed_loop,
 )
+from adpkit.reproductions._engine_figures import Y_UNIT, return_maps, switch_on_axes
 from adpkit.reproductions.base import Check, Experiment, Published, Result, register
 
 HARDWARE_COV_UNCONTROLLED = 0.3851
@@ -147,19 +148,10 @@ def run(config: Config, rng: np.random.Generator) -> Result:
     ])
 
 
-Y_UNIT = "[fuel mass, AF = 1]"
-
-
-def _return_map(ax, y: np.ndarray, title: str, color: str) -> None:
-    """y(k+1) against y(k) as markers (a return map is a set of points, never a curve)."""
-    ax.plot(y[:-1], y[1:], ".", ms=2, color=color, label=title)
-    ax.set(xlabel=f"y(k) {Y_UNIT}", ylabel=f"y(k+1) {Y_UNIT}", title=f"Return map, {title}")
-    ax.legend(fontsize=7, loc="upper left", markerscale=4)
-    ax.grid(alpha=0.3)
 
 
 def plot(result: Result) -> dict:
-    from adpkit.plots import REFERENCE_STYLE, plot_dt, pyplot
+    from adpkit.plots import plot_dt, pyplot
 
     plt = pyplot()
     a = result.arrays
@@ -172,26 +164,8 @@ def plot(result: Result) -> dict:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     figs["cov_vs_phi0"] = fig
-    fig, axs = plt.subplots(2, 2, figsize=(8, 7.5), sharex=True, sharey=True)
-    for ax, key, title, color in (
-            (axs[0, 0], "y_uncontrolled", "uncontrolled", "tab:gray"),
-            (axs[0, 1], "y_controlled", "controller + enrichment", "tab:blue"),
-            (axs[1, 0], "y_controller_alone", "controller alone", "tab:green"),
-            (axs[1, 1], "y_enrichment_alone", "enrichment alone", "tab:orange")):
-        _return_map(ax, a[key][on:], title, color)
-    fig.tight_layout()
-    figs["return_maps"] = fig
-    fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    k = np.arange(len(a["y_controlled"]))
-    w = slice(max(on - 500, 0), on + 500)
-    plot_dt(axs[0], k[w], a["y_uncontrolled"][w], label="uncontrolled", color="tab:gray")
-    plot_dt(axs[0], k[w], a["y_controlled"][w], label="controller + enrichment",
-            color="tab:blue")
-    for ax in axs:
-        ax.axvline(on, **(REFERENCE_STYLE | {"label": "control switched on"}))
-        ax.grid(alpha=0.3)
-    axs[0].set(ylabel=f"y(k) {Y_UNIT}", title="Heat release around the switch-on")
-    axs[0].legend(fontsize=7, loc="upper left")
+    figs["return_maps"] = return_maps(a, on, "Return map")
+    fig, axs, k, w = switch_on_axes(a, on, "upper left")
     plot_dt(axs[1], k[w], a["u"][w], label="u(k), controller + enrichment", color="tab:blue")
     axs[1].set(xlabel="cycle k [cycle]", ylabel=f"u(k) {Y_UNIT}")
     axs[1].legend(fontsize=7, loc="upper left")
