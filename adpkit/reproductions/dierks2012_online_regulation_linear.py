@@ -161,9 +161,6 @@ def dt_weight_figure(
 
 
 def plot(result: Result) -> dict:
-    from adpkit.plots import line_styles, plot_dt, pyplot
-
-    plt = pyplot()
     a = result.arrays
     k = a["k"]
     phi, sigma = PolynomialBasis.even(2, 6), PolynomialBasis.odd(2, 5)
@@ -176,18 +173,27 @@ def plot(result: Result) -> dict:
         k, a["W_A"], sigma.feature_names, a["WA_star"], reference_label="DARE gain -K",
         higher_bound=(0.06, "B2 bound 0.06 (the optimal control is linear)"),
         title="Actor weights W_A (dashed: DARE gain)")
+    figs["states_control"] = states_control_figure(
+        k, a["x"], a["u"], "States (reset every 10 steps) and control")
+    return figs
+
+
+def states_control_figure(k: np.ndarray, x: np.ndarray, u: np.ndarray, title: str) -> Any:
+    """States x1, x2 (T+1 samples) above the control u (T samples), as DT data."""
+    from adpkit.plots import line_styles, plot_dt, pyplot
+
+    plt = pyplot()
     fig, axs = plt.subplots(2, 1, figsize=(6.4, 5), sharex=True, layout="constrained")
     st = line_styles(2)
     for i in range(2):
-        plot_dt(axs[0], k, a["x"][:, i], label=f"x{i + 1}", color=st[i]["color"])
-    axs[0].set(ylabel="x [-]", title="States (reset every 10 steps) and control")
+        plot_dt(axs[0], k, x[:, i], label=f"x{i + 1}", color=st[i]["color"])
+    axs[0].set(ylabel="x [-]", title=title)
     axs[0].legend(fontsize=8)
-    plot_dt(axs[1], k[:-1], a["u"], label="u", color=st[0]["color"])
+    plot_dt(axs[1], k[:-1], u, label="u", color=st[0]["color"])
     axs[1].set(xlabel="k [step]", ylabel="u [-]")
     for ax in axs:
         ax.grid(alpha=0.3)
-    figs["states_control"] = fig
-    return figs
+    return fig
 
 
 def checks(config: Config) -> list[Check]:

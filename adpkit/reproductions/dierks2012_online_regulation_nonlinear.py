@@ -69,7 +69,11 @@ from adpkit.learners.online_regulator import (
 from adpkit.mesh import grid_mesh
 from adpkit.oracles.riccati import dare
 from adpkit.reproductions.base import Check, Experiment, Gap, Published, Result, register
-from adpkit.reproductions.dierks2012_online_regulation_linear import PASS_RATE, dt_weight_figure
+from adpkit.reproductions.dierks2012_online_regulation_linear import (
+    PASS_RATE,
+    dt_weight_figure,
+    states_control_figure,
+)
 from adpkit.reproductions.dierks2012_online_regulation_linear import Config as LinearConfig
 from adpkit.simulate import linear_policy, simulate
 from adpkit.solvers.hdp import hdp
@@ -436,17 +440,8 @@ def plot(result: Result) -> dict:
     low.grid(alpha=0.3, which="both")
     figs["x1sq_drift"] = fig
 
-    fig, axs = plt.subplots(2, 1, figsize=(6.4, 5), sharex=True, layout="constrained")
-    st = line_styles(2)
-    for i in range(2):
-        plot_dt(axs[0], k, a["x"][:, i], label=f"x{i + 1}", color=st[i]["color"])
-    axs[0].set(ylabel="x [-]", title="Online learning run: states (resets) and control")
-    axs[0].legend(fontsize=8)
-    plot_dt(axs[1], k[:-1], a["u"], label="u", color=st[0]["color"])
-    axs[1].set(xlabel="k [step]", ylabel="u [-]")
-    for ax in axs:
-        ax.grid(alpha=0.3)
-    figs["states_control"] = fig
+    figs["states_control"] = states_control_figure(
+        k, a["x"], a["u"], "Online learning run: states (resets) and control")
 
     fig, axs = plt.subplots(3, 1, figsize=(6.4, 7), sharex=True, layout="constrained")
     styles: dict[str, dict[str, Any]] = {
