@@ -47,8 +47,8 @@ O(ridge cond(X)^2) relative (1e-11 at cond 1e2, ridge 1e-15); on example 1 (cond
 Every function here is compiled with numba (``cache=True``) when numba is installed and stays
 plain Python otherwise; both backends of :class:`adpkit.learners.online_regulator.OnlineRegulator`
 call these functions (one source of the critic math). numba's cache does not see changes of a
-callee in another file: after editing this module, touch
-:mod:`adpkit.learners._online_regulator_numba` so that its kernel is compiled again.
+callee in another file; :mod:`adpkit.learners._online_regulator_numba` therefore drops its
+kernel's cache when the content of this file changes (a stamp beside the cache).
 """
 
 from __future__ import annotations
@@ -163,98 +163,126 @@ def _refactor(F, meta, X, head, ridge):  # type: ignore[no-untyped-def]
     return ok
 
 
-@njit()
-def _slide(F, meta, X, head, dold2, ridge, x):  # type: ignore[no-untyped-def]
+@njit(error_model="numpy")
+def _slide_lanes(F, meta, X, head, dold2, ridge, go, ok, x, g, cs, sn):  # type: ignore[no-untyped-def]
     """Delete the oldest sample (rank-one update of the trailing block) and append the newest
-    (window column 0, bordering). Returns False on a breakdown or a trace drift."""
-    L, j = X.shape
-    lam = meta[META_LAM]
+    (window column 0, bordering) in every lane q with go[q] != 0; ok[q] = 1 unless the lane
+    broke down or its trace drifted. Lanes are the last axis: F (j, j, G), meta (META_SIZE,
+    G), X (L, j, G), dold2 / go / ok / cs / sn (G,), x / g (j, G) work. The other lanes are
+    left as they were (their arithmetic runs on whatever they hold, hence IEEE division: no
+    exception for a lane that is not updated)."""
+    L, j, G = X.shape
     for i in range(j - 1):
-        x[i] = F[i + 1, 0]
+        for q in range(G):
+            x[i, q] = F[i + 1, 0, q]
     for k in range(j - 1):  # chol(F22 F22^T + x x^T), written shifted up-left by one
-        a = F[k + 1, k + 1]
-        xk = x[k]
-        r = np.sqrt(a * a + xk * xk)
-        c = r / a
-        s = xk / a
-        ic = a / r
-        F[k, k] = r
+        for q in range(G):
+            a = F[k + 1, k + 1, q]
+            xk = x[k, q]
+            r = np.sqrt(a * a + xk * xk)
+            ir = 1.0 / r  # the only division on the chain of rotations
+            cs[q] = a * ir  # Givens rotation [c s; -s c] taking (a, x_k) to (r, 0)
+            sn[q] = xk * ir
+            g[k, q] = ir  # 1 / pivot k, for the bordering below
+            if go[q] != 0.0:
+                F[k, k, q] = r
         for i in range(k + 1, j - 1):
-            fi = (F[i + 1, k + 1] + s * x[i]) * ic
-            x[i] = c * x[i] - s * fi
-            F[i, k] = fi
+            for q in range(G):
+                fk = F[i + 1, k + 1, q]
+                fi = cs[q] * fk + sn[q] * x[i, q]
+                x[i, q] = cs[q] * x[i, q] - sn[q] * fk
+                F[i, k, q] = fi if go[q] != 0.0 else F[i, k, q]
     pn = head % j  # the newest column
-    gamma = 0.0
+    for p in range(j):  # x[p] = X[:, p] . X[:, pn], summed over l in order
+        for q in range(G):
+            x[p, q] = 0.0
     for l_ in range(L):
-        gamma += X[l_, pn] * X[l_, pn]
-    ll = 0.0
-    for i in range(j - 1):  # F l = g, l into the last row
-        pi = (head + j - 1 - i) % j
-        acc = 0.0
-        for l_ in range(L):
-            acc += X[l_, pi] * X[l_, pn]
+        for p in range(j):
+            for q in range(G):
+                x[p, q] += X[l_, p, q] * X[l_, pn, q]
+    for q in range(G):
+        sn[q] = 0.0  # |l|^2
+    pi = pn  # logical i <-> window column j-1-i, physical (head + j-1-i) mod j
+    for i in range(j - 1):  # F l = x (forward substitution), l into the last row
+        pi = pi - 1 if pi > 0 else j - 1
+        for q in range(G):
+            cs[q] = x[pi, q]
         for t in range(i):
-            acc -= F[i, t] * F[j - 1, t]
-        v = acc / F[i, i]
-        F[j - 1, i] = v
-        ll += v * v
-    p = gamma + lam - ll
-    tr = meta[META_TRACE] + gamma - dold2
-    meta[META_TRACE] = tr
-    meta[META_AGE] += 1.0
-    if not (p >= 0.5 * lam):
-        return False
-    F[j - 1, j - 1] = np.sqrt(p)
-    lt = ridge * tr
-    return lt * LAM_BAND >= lam and lt <= lam * LAM_BAND
+            for q in range(G):
+                cs[q] -= F[i, t, q] * F[j - 1, t, q]
+        for q in range(G):
+            v = cs[q] * g[i, q]
+            if go[q] != 0.0:
+                F[j - 1, i, q] = v
+            sn[q] += v * v
+    for q in range(G):
+        ok[q] = 0.0
+        if go[q] == 0.0:
+            continue
+        lam = meta[META_LAM, q]
+        gamma = x[pn, q]
+        p = gamma + lam - sn[q]
+        tr = meta[META_TRACE, q] + gamma - dold2[q]
+        meta[META_TRACE, q] = tr
+        meta[META_AGE, q] += 1.0
+        if p >= 0.5 * lam:
+            F[j - 1, j - 1, q] = np.sqrt(p)
+            lt = ridge * tr
+            if lt * LAM_BAND >= lam and lt <= lam * LAM_BAND:
+                ok[q] = 1.0
 
 
-@njit()
-def _factor_solve(F, X, head, b, W, z):  # type: ignore[no-untyped-def]
-    """W = X z with F F^T z = b (b in window order, column 0 newest); z: work (j,)."""
-    L, j = X.shape
-    for i in range(j):  # forward, logical i <-> window column j-1-i
-        acc = b[j - 1 - i]
+@njit(error_model="numpy")
+def _factor_solve_lanes(F, X, head, b, W, z, d):  # type: ignore[no-untyped-def]
+    """W = X z with F F^T z = b in every lane (last axis; b (j, G) in window order, column 0
+    newest); z, d: work (j, G).
+
+    The pivots' reciprocals d are formed once (independent divisions); the forward
+    substitution is row-oriented, the backward one column-oriented (row t of F), so that each
+    pivot adds one multiply and one multiply-add to the critical path."""
+    L, j, G = X.shape
+    for t in range(j):
+        for q in range(G):
+            d[t, q] = 1.0 / F[t, t, q]
+    for i in range(j):  # forward, F y = b; logical i <-> window column j-1-i
+        for q in range(G):
+            z[i, q] = b[j - 1 - i, q]
         for t in range(i):
-            acc -= F[i, t] * z[t]
-        z[i] = acc / F[i, i]
-    for i in range(j - 1, -1, -1):  # backward with F^T
-        acc = z[i]
-        for t in range(i + 1, j):
-            acc -= F[t, i] * z[t]
-        z[i] = acc / F[i, i]
+            for q in range(G):
+                z[i, q] -= F[i, t, q] * z[t, q]
+        for q in range(G):
+            z[i, q] *= d[i, q]
+    for t in range(j - 1, -1, -1):  # backward, F^T z = y
+        for q in range(G):
+            z[t, q] *= d[t, q]
+        for i in range(t):
+            for q in range(G):
+                z[i, q] -= F[t, i, q] * z[t, q]
     for l_ in range(L):
-        W[l_] = 0.0
+        for q in range(G):
+            W[l_, q] = 0.0
+    pi = head % j
     for i in range(j):
-        pi = (head + j - 1 - i) % j
-        zi = z[i]
+        pi = pi - 1 if pi > 0 else j - 1
         for l_ in range(L):
-            W[l_] += X[l_, pi] * zi
+            for q in range(G):
+                W[l_, q] += X[l_, pi, q] * z[i, q]
 
 
 @njit()
-def window_solve(F, meta, X, head, b, dold2, ridge, refactor_every, rcond, W, work):  # type: ignore[no-untyped-def]
-    """One critic solve of the sliding window (see the module docstring).
-
-    F (j, j) and meta (META_SIZE,) are this learner's factor, updated in place; X (L, j) is the
-    window after the new sample was written (window column c is X[:, (head + c) % j], c = 0
-    the newest); b (j,) the right-hand side in window order; dold2 |dphi|^2 of the sample that
-    left (ignored when the factor is re-built); ``refactor_every`` >= 1 steps between
-    re-factorizations (1: from scratch every step, the "ridge" solver). W (L,) receives the
-    weights; ``work`` (>= :func:`work_size`) is scratch. Returns UPDATED, REFACTORED or
-    FALLBACK (exact truncated SVD, ``rcond``).
-    """
+def ridge_solve(F, meta, X, head, b, ridge, rcond, W, work):  # type: ignore[no-untyped-def]
+    """The "ridge" solver: the j-space factor F F^T = X^T X + lam I built from scratch, then
+    W = X z (exact truncated-SVD fallback, ``rcond``, when a pivot breaks down). One
+    learner: F (j, j), meta (META_SIZE,), X (L, j), b (j,), W (L,), work >= 2 j. Returns
+    REFACTORED or FALLBACK."""
     j = X.shape[1]
-    code = UPDATED
-    if meta[META_VALID] == 0.0 or meta[META_AGE] + 1.0 >= refactor_every \
-            or not _slide(F, meta, X, head, dold2, ridge, work[:j]):
-        code = REFACTORED
-        if not _refactor(F, meta, X, head, ridge):
-            meta[META_FALLBACKS] += 1.0
-            pinv_solve(X, head, b, rcond, W)
-            return FALLBACK
-    _factor_solve(F, X, head, b, W, work[j:2 * j])
-    return code
+    if not _refactor(F, meta, X, head, ridge):
+        meta[META_FALLBACKS] += 1.0
+        pinv_solve(X, head, b, rcond, W)
+        return FALLBACK
+    _factor_solve_lanes(F[:, :, np.newaxis], X[:, :, np.newaxis], head, b[:, np.newaxis],
+                        W[:, np.newaxis], work[:j, np.newaxis], work[j:2 * j, np.newaxis])
+    return REFACTORED
 
 
 # ---------------------------------------------------------------- primal (L-space) variant
@@ -306,13 +334,14 @@ def _p_slide(R, meta, X, head, dold, ridge, work):  # type: ignore[no-untyped-de
     for k in range(L):  # update (LINPACK dchud)
         a = R[k, k]
         r = np.sqrt(a * a + x[k] * x[k])
-        c = r / a
-        s = x[k] / a
+        ir = 1.0 / r
+        c = a * ir  # Givens rotation taking (a, x_k) to (r, 0)
+        s = x[k] * ir
         R[k, k] = r
         for i in range(k + 1, L):
-            ri = (R[k, i] + s * x[i]) / c
-            x[i] = c * x[i] - s * ri
-            R[k, i] = ri
+            rk = R[k, i]
+            R[k, i] = c * rk + s * x[i]
+            x[i] = c * x[i] - s * rk
     # downdate (LINPACK dchdd): R^T a = dold, alpha = sqrt(1 - |a|^2)
     a_ = work[L:2 * L]
     cs = work[2 * L:3 * L]
@@ -357,19 +386,19 @@ def _p_slide(R, meta, X, head, dold, ridge, work):  # type: ignore[no-untyped-de
 
 
 @njit()
-def _p_rsolve(R, v):  # type: ignore[no-untyped-def]
-    """v <- (R^T R)^{-1} v in place."""
+def _p_rsolve(R, v, d):  # type: ignore[no-untyped-def]
+    """v <- (R^T R)^{-1} v in place, d (L,) = 1 / diag(R) (:func:`_p_factor_solve`)."""
     L = R.shape[0]
-    for i in range(L):
-        acc = v[i]
-        for t in range(i):
-            acc -= R[t, i] * v[t]
-        v[i] = acc / R[i, i]
-    for i in range(L - 1, -1, -1):
+    for t in range(L):  # R^T y = v, column-oriented (row t of R, contiguous)
+        yt = v[t] * d[t]
+        v[t] = yt
+        for i in range(t + 1, L):
+            v[i] -= R[t, i] * yt
+    for i in range(L - 1, -1, -1):  # R w = y
         acc = v[i]
         for t in range(i + 1, L):
             acc -= R[i, t] * v[t]
-        v[i] = acc / R[i, i]
+        v[i] = acc * d[i]
 
 
 @njit()
@@ -380,7 +409,10 @@ def _p_factor_solve(R, meta, X, head, b, W, refine, work):  # type: ignore[no-un
         for c in range(j):
             acc += X[l_, (head + c) % j] * b[c]
         W[l_] = acc
-    _p_rsolve(R, W)
+    d = work[j + L:j + 2 * L]
+    for t in range(L):
+        d[t] = 1.0 / R[t, t]
+    _p_rsolve(R, W, d)
     lam = meta[META_LAM]
     rr = work[:j]
     v = work[j:j + L]
@@ -396,7 +428,7 @@ def _p_factor_solve(R, meta, X, head, b, W, refine, work):  # type: ignore[no-un
             for c in range(j):
                 acc += X[l_, (head + c) % j] * rr[c]
             v[l_] = acc
-        _p_rsolve(R, v)
+        _p_rsolve(R, v, d)
         for l_ in range(L):
             W[l_] += v[l_]
 
@@ -435,65 +467,131 @@ def _p_degenerate(R, X, lam):  # type: ignore[no-untyped-def]
     return False
 
 
-@njit()
-def critic_window_form(F, meta, X, head, b, dold, ridge, refactor_every, rcond, W, dual_ok,  # type: ignore[no-untyped-def]
-                       work):
-    """The sliding-window critic solve. F (L, L) and meta (META_SIZE,) are the learner's factor
-    (updated in place), ``dold`` (L,) the feature difference that left the window, ``work``
-    scratch of :func:`work_size`.
+@njit(error_model="numpy")
+def critic_window_lanes(F, meta, X, head, b, dold, ridge, refactor_every, rcond, W, codes,  # type: ignore[no-untyped-def]
+                        dual_ok, active, wk):
+    """The sliding-window critic solve of G learners at once (lanes, the last axis): F (f, f,
+    G) and meta (META_SIZE, G) the factors (updated in place), X (L, j, G) the windows
+    (column c of lane q is X[:, (head + c) % j, q], c = 0 the newest), b (j, G) the
+    right-hand sides in window order, ``dold`` (L, G) the feature differences that left the
+    windows, W (L, G) the weights out, codes (G,) UPDATED / REFACTORED / FALLBACK, ``active``
+    (G,) the lanes to solve (others untouched, W garbage), wk (:func:`lane_work_rows`, G)
+    scratch.
 
-    The form is chosen whenever the factor is re-built: the j-space one (F F^T = X^T X +
+    The form is chosen whenever a lane's factor is re-built: the j-space one (F F^T = X^T X +
     lam I) when ``dual_ok``, j = L and every feature moves in the window (then X^T X is
     regular), else the L-space one with one correction (R^T R = X X^T + lam I; any j >= L; a
     feature whose dphi is 0 is decoupled exactly, as in the minimum-norm solution). In the
     j-space form with a singular X^T X the component of b outside range(X^T) would be
-    amplified by 1 / lam before X z cancels it, hence the rule. Returns UPDATED, REFACTORED
-    or FALLBACK.
+    amplified by 1 / lam before X z cancels it, hence the rule. The j-space slide and solve
+    run vectorized over the lanes; re-factorizations, fallbacks and the L-space form lane by
+    lane (the same functions). Each lane's arithmetic is that of a single learner.
     """
-    L, j = X.shape
-    if meta[META_VALID] == 0.0 or meta[META_AGE] + 1.0 >= refactor_every:
-        dual = dual_ok and j == L
-        if dual:
-            for l_ in range(L):
-                moving = False
-                for c in range(j):
-                    if X[l_, c] != 0.0:
-                        moving = True
+    L, j, G = X.shape
+    x, g, z, d = wk[:j], wk[j:2 * j], wk[2 * j:3 * j], wk[3 * j:4 * j]
+    go, ok, plan, d2, cs, sn = (wk[4 * j], wk[4 * j + 1], wk[4 * j + 2], wk[4 * j + 3],
+                                wk[4 * j + 4], wk[4 * j + 5])
+    slide = False
+    for q in range(G):  # plan: 0 idle, 1 j-space solve, 2 fallback, 3 L-space form
+        go[q] = 0.0
+        plan[q] = 0.0
+        codes[q] = UPDATED
+        if not active[q]:
+            continue
+        if meta[META_VALID, q] == 0.0 or meta[META_AGE, q] + 1.0 >= refactor_every:
+            dual = dual_ok and j == L
+            if dual:
+                for l_ in range(L):
+                    moving = False
+                    for c in range(j):
+                        if X[l_, c, q] != 0.0:
+                            moving = True
+                            break
+                    if not moving:
+                        dual = False
                         break
-                if not moving:
-                    dual = False
-                    break
-        meta[META_FORM] = 0.0 if dual else 1.0
-        meta[META_VALID] = 0.0  # re-built below in the chosen form
-    if meta[META_FORM] == 0.0:
-        d2 = 0.0
-        for l_ in range(L):
-            d2 += dold[l_] * dold[l_]
-        return window_solve(F, meta, X, head, b, d2, ridge, refactor_every, rcond, W, work)
-    return p_window_solve(F, meta, X, head, b, dold, ridge, refactor_every, rcond, W, 1, work)
+            meta[META_FORM, q] = 0.0 if dual else 1.0
+            meta[META_VALID, q] = 0.0  # re-built below in the chosen form
+        if meta[META_FORM, q] != 0.0:
+            plan[q] = 3.0
+            continue
+        plan[q] = 1.0
+        if meta[META_VALID, q] != 0.0:
+            go[q] = 1.0
+            slide = True
+            acc = 0.0
+            for l_ in range(L):
+                acc += dold[l_, q] * dold[l_, q]
+            d2[q] = acc
+    if slide:
+        _slide_lanes(F, meta, X, head, d2, ridge, go, ok, x, g, cs, sn)
+    solve = False
+    for q in range(G):
+        if plan[q] != 1.0:
+            continue
+        if go[q] == 0.0 or ok[q] == 0.0:
+            codes[q] = REFACTORED
+            if not _refactor(F[:, :, q], meta[:, q], X[:, :, q], head, ridge):
+                meta[META_FALLBACKS, q] += 1.0
+                plan[q] = 2.0
+                continue
+        solve = True
+    if solve:
+        _factor_solve_lanes(F, X, head, b, W, z, d)
+    for q in range(G):
+        if plan[q] == 2.0:
+            codes[q] = FALLBACK
+            pinv_solve(X[:, :, q], head, b[:, q], rcond, W[:, q])
+        elif plan[q] == 3.0:
+            codes[q] = p_window_solve(F[:, :, q], meta[:, q], X[:, :, q], head, b[:, q],
+                                      dold[:, q], ridge, refactor_every, rcond, W[:, q], 1,
+                                      wk[:, q])
 
 
 @njit()
 def critic_window(F, meta, X, head, b, dold, ridge, refactor_every, rcond, W, work):  # type: ignore[no-untyped-def]
-    """:func:`critic_window_form` with the j-space form allowed (the regulator's solver)."""
-    return critic_window_form(F, meta, X, head, b, dold, ridge, refactor_every, rcond, W, True,
-                              work)
+    """:func:`critic_window_lanes` for one learner with the j-space form allowed (F (L, L),
+    meta (META_SIZE,), X (L, j), b (j,), dold (L,), W (L,), work: :func:`work_size`).
+    Returns UPDATED, REFACTORED or FALLBACK."""
+    L, j = X.shape
+    codes = np.empty(1, np.int64)
+    active = np.ones(1, np.bool_)
+    critic_window_lanes(F[:, :, np.newaxis], meta[:, np.newaxis], X[:, :, np.newaxis], head,
+                        b[:, np.newaxis], dold[:, np.newaxis], ridge, refactor_every, rcond,
+                        W[:, np.newaxis], codes, True, active,
+                        work[:lane_work_rows(L, j), np.newaxis])
+    return codes[0]
 
 
 @njit()
 def critic_window_batch(F, meta, X, b, dold, ridge, refactor_every, rcond, W, codes, dual_ok):  # type: ignore[no-untyped-def]
-    """:func:`critic_window_form` for a stack of learners (numpy backends; window column 0
-    newest): F (B, f, f), meta (B, META_SIZE), X (B, L, j), b (B, j), dold (B, L), W (B, L),
-    codes (B,)."""
-    work = np.empty(4 * (X.shape[1] + X.shape[2]))
-    for i in range(X.shape[0]):
-        codes[i] = critic_window_form(F[i], meta[i], X[i], 0, b[i], dold[i], ridge,
-                                      refactor_every, rcond, W[i], dual_ok, work)
+    """:func:`critic_window_lanes` for a stack of learners with the learner axis first (the
+    numpy backends; window column 0 newest): F (B, f, f), meta (B, META_SIZE), X (B, L, j),
+    b (B, j), dold (B, L), W (B, L), codes (B,); F, meta, W, codes in place."""
+    B, L, j = X.shape
+    Fl = np.ascontiguousarray(F.transpose(1, 2, 0))
+    Ml = np.ascontiguousarray(meta.T)
+    Wl = np.empty((L, B))
+    active = np.ones(B, np.bool_)
+    wk = np.empty((lane_work_rows(L, j), B))
+    critic_window_lanes(Fl, Ml, np.ascontiguousarray(X.transpose(1, 2, 0)), 0,
+                        np.ascontiguousarray(b.T), np.ascontiguousarray(dold.T), ridge,
+                        refactor_every, rcond, Wl, codes, dual_ok, active, wk)
+    F[...] = Fl.transpose(2, 0, 1)
+    meta[...] = Ml.T
+    W[...] = Wl.T
+
+
+@njit()
+def lane_work_rows(L, j):  # type: ignore[no-untyped-def]
+    """Rows of the lane scratch ``wk`` of :func:`critic_window_lanes`: 4 j + 6 for the
+    vectorized part, 4 (L + j) for a lane in the L-space form."""
+    return max(4 * j + 6, 4 * (L + j))
 
 
 def work_size(L: int, j: int) -> int:
-    """The length of the scratch array ``work`` of the solvers."""
-    return 4 * (int(L) + int(j))
+    """The length of the scratch array ``work`` of the one-learner solvers."""
+    return int(lane_work_rows(int(L), int(j)))
 
 
 def factor_size(L: int, j: int) -> int:
