@@ -24,6 +24,18 @@ truncated pseudo-inverse (cutoff ``rcond``), not a full-rank least-squares fit. 
 critic and actor input weights are fixed at random (not in the source), the RBF centres lie on
 a 5 x 5 grid over [-1.2, 1.2]^2 (not in the source).
 
+Solvers of (26) (``OnlineTrackerOptions.solver``, issue 12; not in the source). "lstsq" (the
+default) is the truncated SVD above, one SVD per learner-step. "window" solves the
+Tikhonov-damped (26), W = (X_k X_k^T + lam I)^{-1} X_k (alpha_ec E^T - Y^T), lam = ``ridge`` *
+trace(X_k^T X_k), with its Cholesky factor carried from step to step (a rank-one update and a
+downdate per step, :mod:`adpkit.learners._tracker_window`): the filter s^2 / (s^2 + lam) of
+the singular values replaces the cut at ``rcond`` s_max, and the default ridge 1e-2 puts its
+knee at about 0.1 s_max. On S0-07 (seeds 0-9) both pass the tracker's tests and the
+reproduction's checks on 10 of 10 seeds (ridge 3e-3: 9 of 10), with RMS errors within 2%;
+"window" is several times faster for large batches (``benchmarks/online_throughput.py``).
+"lstsq" stays the default: it is the regularization the reproductions were tuned and recorded
+with, and with one learner the step's Python overhead, not the SVD, dominates.
+
 Learner protocol (issue 8): :meth:`OnlineTracker.init` gives the state at k = 0 of one learner
 (x0 (n,)) or of B independent learners (x0 (B, n)); :meth:`OnlineTracker.update` is a pure
 step k -> k+1 of all of them on a :class:`TrackerData` (x_{d,k}, x_{d,k+1}, w_k);
@@ -34,7 +46,6 @@ controller *with the reference it was run with*: ``policy(x, k)`` = u^_d + u^_e 
 
 from __future__ import annotations
 
-import dataclasses
 import types
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -71,6 +82,12 @@ def rotating_reference(n_steps: int, omega: float = 0.25) -> FloatArray:
     return np.stack([np.sin(omega * k), np.cos(omega * k)], axis=-1)
 
 
+Solver = Literal["lstsq", "window"]
+
+#: default ``ridge`` of solver "window" (see :class:`OnlineTrackerOptions`)
+RIDGE_DEFAULT = 1e-2
+
+
 @dataclass(frozen=True)
 class OnlineTrackerOptions(Options):
     """Tuning of :class:`OnlineTracker` (defaults: S0-07 where given).
@@ -85,7 +102,21 @@ class OnlineTrackerOptions(Options):
     noise_variance : variance of the zero-mean Gaussian probing noise added to x_{k+1} (0.04)
     rcond : relative pseudo-inverse cutoff of (26) (default 0.1, not in the source): the noisy
         error transitions make the exact j = L interpolation of (26) amplify the noise along
-        the nearly collinear sigmoid features; cutoffs of 1e-2 and below diverged in trials
+        the nearly collinear sigmoid features; cutoffs of 1e-2 and below diverged in trials.
+        Solver "window": the cutoff of its exact fallback only
+    solver : how (26) is solved (not in the source): "lstsq" (default; the truncated-SVD
+        pseudo-inverse with cutoff ``rcond``, one SVD per learner-step, the reference) or
+        "window" (for throughput, issue 12: the Tikhonov-damped (26) W = (X X^T + lam I)^{-1}
+        X b, lam = ``ridge`` * trace(X^T X), with its Cholesky factor carried from step to step
+        by a rank-one update and downdate, :mod:`adpkit.learners._tracker_window`). See the
+        module docstring for how the two compare
+    ridge : solver "window": relative Tikhonov weight, in (0, 1). The filter s^2 / (s^2 + lam)
+        halves a singular value s = sqrt(lam); with trace(X^T X) = |s|^2 about 1.3 s_max^2 on
+        S0-07's windows, ridge = RIDGE_DEFAULT puts that knee near the 0.1 s_max cutoff of
+        "lstsq" (the damping is lam ~ (0.1 s_max)^2)
+    refactor_every : solver "window": steps between re-factorizations from scratch, >= 1 (the
+        factor is also re-built when an update breaks down or ridge * trace(X^T X) drifts by
+        more than a factor 4 from the lam it was built with; lam is fixed in between)
     state_bound, weight_bound : a learner whose x_{k+1} or weights exceed these (or are not
         finite) has diverged
     on_divergence : "raise": the run stops at the first diverged learner (status DIVERGED);
@@ -99,6 +130,9 @@ class OnlineTrackerOptions(Options):
     K0: float = 0.1
     noise_variance: float = option(0.04, ge=0.0)
     rcond: float = option(0.1, ge=0.0, lt=1.0)
+    solver: Solver = "lstsq"
+    ridge: float = option(RIDGE_DEFAULT, gt=0.0, lt=1.0)
+    refactor_every: int = option(30, ge=1)
     state_bound: float = option(1e4, gt=0.0)
     weight_bound: float = option(1e6, gt=0.0)
     on_divergence: Literal["raise", "freeze"] = "raise"
@@ -133,6 +167,10 @@ class OnlineTrackerState:
     diverged : (B,) bool, learners frozen by ``on_divergence="freeze"``
     diverged_step : (B,) int, the step at which each learner diverged (-1: it did not)
     diagnostics : one message per diverged learner, in the order they diverged
+    factor, factor_meta : solver "window": (B, L, L) the Cholesky factor R^T R = X X^T +
+        lam I of the window and (B, 7) its lam, running trace, age, validity, form and the
+        counts of re-factorizations and exact fallbacks (:mod:`adpkit.learners._sliding_ls`);
+        None for solver "lstsq"
     """
 
     k: int
@@ -148,6 +186,13 @@ class OnlineTrackerState:
     diverged: np.ndarray
     diverged_step: np.ndarray
     diagnostics: tuple[str, ...] = ()
+    factor: FloatArray | None = None
+    factor_meta: FloatArray | None = None
+
+
+#: the per-learner arrays of the state that a step advances (``u`` aside)
+_LEARNER_FIELDS = ("x", "theta", "W_ec", "W_ea", "X", "Y", "E")
+_FACTOR_FIELDS = ("factor", "factor_meta")
 
 
 class _Method:
@@ -353,13 +398,21 @@ class OnlineTracker:
                              f"{gx.shape}")
         j = self.options.j
         zeros = np.zeros(batch + (j,))
+        factor = self._empty_factor(batch) if self.options.solver == "window" else {}
         return OnlineTrackerState(
             0, x.copy(), batched_weights("theta0", theta0, batch, (self.Ld, self.m)),
             batched_weights("W_ec0", W_ec0, batch, (self.L,)),
             batched_weights("W_ea0", W_ea0, batch, (self.La, self.m)),
             np.zeros(batch + (self.L, j)), zeros, zeros.copy(), 0,
             np.full(batch + (self.m,), np.nan), np.zeros(batch, dtype=bool),
-            np.full(batch, -1), ())
+            np.full(batch, -1), (), **factor)
+
+    def _empty_factor(self, batch: tuple[int, ...]) -> dict[str, FloatArray]:
+        """Solver "window": a factor to be built at the first critic update (validity 0)."""
+        from adpkit.learners._sliding_ls import META_SIZE
+
+        return {"factor": np.zeros(batch + (self.L, self.L)),
+                "factor_meta": np.zeros(batch + (META_SIZE,))}
 
     # ----------------------------------------------------------------- update
     def update(self, state: OnlineTrackerState, data: TrackerData) -> OnlineTrackerState:
@@ -378,42 +431,62 @@ class OnlineTracker:
         """
         one = state.x.ndim == 1
         B = 1 if one else state.x.shape[0]
-        fields = ("x", "theta", "W_ec", "W_ea", "X", "Y", "E", "u")
-        old = {f: getattr(state, f)[None] if one else getattr(state, f) for f in fields}
-        div = np.atleast_1d(state.diverged).copy()
-        step = np.atleast_1d(state.diverged_step).copy()
         xd = _per_learner("desired", data.desired, B, self.m)
         xd1 = _per_learner("desired_next", data.desired_next, B, self.m)
         w = None if data.noise is None else _per_learner("noise", data.noise, B, self.n)
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self._update(state, xd, xd1, w)
+
+    def _update(self, state: OnlineTrackerState, xd: FloatArray, xd1: FloatArray,
+                w: FloatArray | None) -> OnlineTrackerState:
+        """:meth:`update` on validated data: xd, xd1 (B, m), w (B, n) or None."""
+        one = state.x.ndim == 1
+        window = self.options.solver == "window"
+        names = _LEARNER_FIELDS + (_FACTOR_FIELDS if window else ())
+        old = {f: getattr(state, f) for f in _LEARNER_FIELDS}
+        if window:
+            if state.factor is None or state.factor_meta is None:  # a state of solver "lstsq"
+                old.update(self._empty_factor(state.x.shape[:-1]))
+            else:
+                old.update(factor=state.factor, factor_meta=state.factor_meta)
+        old["u"] = state.u
+        if one:
+            old = {f: a[None] for f, a in old.items()}
         freeze = self.options.on_divergence == "freeze"
-        diagnostics = list(state.diagnostics)
         filled = min(state.n_filled + 1, self.options.j) if self.learn else state.n_filled
-        act = np.flatnonzero(~div) if freeze else np.arange(B)
+        div, step, diagnostics = state.diverged, state.diverged_step, state.diagnostics
         if not freeze:  # all learners step (a divergence raises)
-            with np.errstate(over="ignore", invalid="ignore"):
-                new = self._advance(state.k, old, xd, xd1, w, filled, check=True)[0]
+            new = self._advance(state.k, old, xd, xd1, w, filled, check=True)[0]
         else:
+            div = np.atleast_1d(div).copy()
+            step = np.atleast_1d(step).copy()
+            act = np.flatnonzero(~div)
             new = {f: a.copy() for f, a in old.items()}
             new["u"][:] = np.nan
-        if freeze and act.size:
-            sub = {f: old[f][act] for f in fields[:-1]}
-            with np.errstate(over="ignore", invalid="ignore"):
+            if act.size:
+                sub = {f: old[f][act] for f in names}
                 out, bad, what = self._advance(state.k, sub, xd[act], xd1[act],
                                                None if w is None else w[act], filled,
-                                               check=not freeze)
-            good = act[~bad]
-            for f, part in out.items():
-                new[f][good] = part[~bad]
-            for i in np.flatnonzero(bad):
-                b = int(act[i])
-                diagnostics.append(f"learner {b} diverged at step {state.k + 1}: {what[int(i)]}; "
-                                   f"frozen at step {state.k}")
-                div[b], step[b] = True, state.k + 1
+                                               check=False)
+                good = act[~bad]
+                for f, part in out.items():
+                    new[f][good] = part[~bad]
+                if bad.any():
+                    msgs = list(diagnostics)
+                    for i in np.flatnonzero(bad):
+                        b = int(act[i])
+                        msgs.append(f"learner {b} diverged at step {state.k + 1}: "
+                                    f"{what[int(i)]}; frozen at step {state.k}")
+                        div[b], step[b] = True, state.k + 1
+                    diagnostics = tuple(msgs)
+            if one:
+                div, step = div[0], step[0]
         if one:
             new = {f: a[0] for f, a in new.items()}
-            div, step = div[0], step[0]
-        return dataclasses.replace(state, k=state.k + 1, n_filled=filled, diverged=div,
-                                   diverged_step=step, diagnostics=tuple(diagnostics), **new)
+        return OnlineTrackerState(
+            state.k + 1, new["x"], new["theta"], new["W_ec"], new["W_ea"], new["X"], new["Y"],
+            new["E"], filled, new["u"], div, step, diagnostics, new.get("factor"),
+            new.get("factor_meta"))
 
     def _advance(
         self, k: int, s: Mapping[str, FloatArray], xd: FloatArray, xd1: FloatArray,
@@ -422,8 +495,8 @@ class OnlineTracker:
         """(36)-(41) for the learners given (leading axis); returns the new arrays, the rows
         that diverged and what crossed which bound (``check`` raises at the first instead)."""
         opt = self.options
-        x, theta, W_ec, W_ea, X, Y, E = (s[f] for f in ("x", "theta", "W_ec", "W_ea", "X",
-                                                          "Y", "E"))
+        x, theta, W_ec, W_ea, X, Y, E = (s[f] for f in _LEARNER_FIELDS)
+        factor = {f: s[f] for f in _FACTOR_FIELDS if f in s}
         e = self.h(x) - xd
         psi = self.psi(xd)
         sig = self.sigma(e)
@@ -432,7 +505,8 @@ class OnlineTracker:
         x_next = self.system.step(x, u)
         if w is not None:
             x_next = x_next + w
-        bad_x = _bad_rows(x_next, opt.state_bound)
+        xbig = _row_max(x_next)
+        bad_x = ~np.isfinite(xbig) | (xbig > opt.state_bound)
         if check and bad_x.any():
             big = float(np.max(np.abs(x_next[bad_x])))
             raise DivergenceError(f"online tracker diverged at step {k + 1}: max |x| = "
@@ -449,10 +523,14 @@ class OnlineTracker:
             dphi = self.phi(e_next) - self.phi(e)
             if bad_x.any():  # keep the others' solve finite; those rows are discarded
                 dphi = np.where(bad_x[:, None], 0.0, dphi)
+            X_old = X
             X = np.concatenate([dphi[..., :, None], X[..., :, :-1]], axis=-1)
             Y = np.concatenate([r[..., None], Y[..., :-1]], axis=-1)
             if filled == opt.j:
-                W_ec = critic_update(X, Y, E, opt.alpha_ec, rcond=opt.rcond)
+                if factor:  # solver "window"; the column leaving the window is X_old's last
+                    W_ec, factor = self._window_critic(X, Y, E, X_old[..., :, -1], factor)
+                else:
+                    W_ec = critic_update(X, Y, E, opt.alpha_ec, rcond=opt.rcond)
                 # actor (30)-(31) at k+1
                 dJ = np.einsum("...ln,...l->...n", self.phi.jacobian(e_next), W_ec)
                 e_a = u_e - self.cost.greedy_control(gx, dJ)
@@ -465,15 +543,34 @@ class OnlineTracker:
             if check and bad_w.any():
                 raise DivergenceError(f"online tracker weights diverged at step {k + 1}: "
                                       f"max |weight| = {float(np.max(wbig[bad_w])):.3g}")
-        xbig = _row_max(x_next)
+        bad = bad_x | bad_w
         what = {
             int(i): f"max |x| = {xbig[i]:.3g} exceeds {opt.state_bound:g} (or is not finite)"
             if bad_x[i] else
             f"max |weight| = {wbig[i]:.3g} exceeds {opt.weight_bound:g} (or is not finite)"
-            for i in np.flatnonzero(bad_x | bad_w)}
+            for i in np.flatnonzero(bad)} if bad.any() else {}
         out = {"x": x_next, "theta": theta, "W_ec": W_ec, "W_ea": W_ea, "X": X, "Y": Y, "E": E,
-               "u": u}
-        return out, bad_x | bad_w, what
+               "u": u, **factor}
+        return out, bad, what
+
+    def _window_critic(
+        self, X: FloatArray, Y: FloatArray, E: FloatArray, d_old: FloatArray,
+        factor: Mapping[str, FloatArray],
+    ) -> tuple[FloatArray, dict[str, FloatArray]]:
+        """(26) by solver "window" for the stack (B, L, j): (W_ec, the new factor); ``d_old``
+        (B, L) is the column that left the window. The factor arrays are copied (pure)."""
+        from adpkit.learners._tracker_window import tracker_window_batch
+
+        opt = self.options
+        R = np.array(factor["factor"], dtype=float)
+        M = np.array(factor["factor_meta"], dtype=float)
+        W = np.empty(X.shape[:-1])
+        codes = np.empty(X.shape[0], dtype=np.int64)
+        tracker_window_batch(R, M, np.ascontiguousarray(X, dtype=float),
+                             np.ascontiguousarray(opt.alpha_ec * E - Y, dtype=float),
+                             np.ascontiguousarray(d_old, dtype=float), float(opt.ridge),
+                             int(opt.refactor_every), float(opt.rcond), W, codes)
+        return W, {"factor": R, "factor_meta": M}
 
     # -------------------------------------------------------------------- run
     def run(
@@ -508,19 +605,25 @@ class OnlineTracker:
                 str(("T+1",) + s).replace("'", "") for s in shapes) + f", got {xd.shape}")
         T = xd.shape[0] - 1
         w = self._noise(T, rng, B, one)
+        # the per-step data of update, validated once: (T+1, B, m) and (T, B, n)
+        xdb = np.broadcast_to(xd if xd.ndim == 3 else xd[:, None], (T + 1, B, self.m))
+        wb = w.reshape(T, B, self.n)
         hist: dict[str, list[FloatArray]] = {f: [getattr(state, f)] for f in
                                              ("x", "theta", "W_ec", "W_ea")}
         us: list[FloatArray] = []
         status, message = Status.SUCCESS, ""
-        for k in progress(range(T), total=T, desc="online tracker"):
-            try:
-                state = self.update(state, TrackerData(xd[k], xd[k + 1], w[k]))
-            except DivergenceError as exc:
-                status, message = status_of(exc) or Status.DIVERGED, str(exc)
-                break
-            us.append(state.u)
-            for f, h in hist.items():
-                h.append(getattr(state, f))
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in progress(range(T), total=T, desc="online tracker"):
+                try:
+                    state = self._update(state, xdb[k], xdb[k + 1], wb[k])
+                except DivergenceError as exc:
+                    status, message = status_of(exc) or Status.DIVERGED, str(exc)
+                    break
+                us.append(state.u)
+                hist["x"].append(state.x)
+                hist["theta"].append(state.theta)
+                hist["W_ec"].append(state.W_ec)
+                hist["W_ea"].append(state.W_ea)
         n_div = int(np.count_nonzero(state.diverged))
         if status is Status.SUCCESS and n_div:
             status = Status.DIVERGED
@@ -533,10 +636,17 @@ class OnlineTracker:
         inputs = np.stack(us) if us else np.empty((0,) + state.x.shape[:-1] + (self.m,))
         n_done = xs.shape[0]
         xd_run = xd[:n_done] if one or xd.ndim == 3 else xd[:n_done, None]
+        stats: dict[str, Any] = {"n_diverged": n_div, "critic_updates": max(
+            n_done - self.options.j, 0) if self.learn else 0}
+        if state.factor_meta is not None:  # solver "window": per learner
+            from adpkit.learners._sliding_ls import META_FALLBACKS, META_REFACTORS
+
+            for key, col in (("critic_refactors", META_REFACTORS),
+                             ("critic_fallbacks", META_FALLBACKS)):
+                c = state.factor_meta[..., col].astype(int)
+                stats[key] = int(c) if one else c
         res = OnlineTrackerResult(
-            status=status, message=message, n_iter=n_done - 1,
-            stats={"n_diverged": n_div, "critic_updates": max(n_done - self.options.j, 0)
-                   if self.learn else 0},
+            status=status, message=message, n_iter=n_done - 1, stats=stats,
             states=xs, desired=xd, errors=self.h(xs) - xd_run, inputs=inputs,
             theta_hist=np.stack(hist["theta"]), W_ec_hist=np.stack(hist["W_ec"]),
             W_ea_hist=np.stack(hist["W_ea"]), theta=state.theta, W_ec=state.W_ec,
@@ -574,8 +684,3 @@ def _per_learner(name: str, a: ArrayLike, B: int, dim: int) -> FloatArray:
 def _row_max(a: FloatArray) -> FloatArray:
     """max |a| per learner (the leading axis)."""
     return np.max(np.abs(a).reshape(a.shape[0], -1), axis=-1)
-
-
-def _bad_rows(a: FloatArray, bound: float) -> np.ndarray:
-    big = _row_max(a)
-    return ~np.isfinite(big) | (big > bound)
