@@ -82,6 +82,7 @@ from adpkit.errors import (
     InvalidParameterError,
     ModelScaleWarning,
     ShapeError,
+    missing_dependency,
 )
 from adpkit.options import Options, option, resolve_options
 from adpkit.solution import Solution, Status, finish, status_of
@@ -114,6 +115,11 @@ class IdentifierOptions(Options):
     max_weight_amplification : a fit whose weight amplification (``stats``:
         ||w||_2 max_k ||sigma(z_k)||_2 / max_k ||x_{k+1}||, about 1-10 for a fit that does not
         cancel) exceeds this warns :class:`~adpkit.errors.ModelScaleWarning`
+    backend : the sample loop of ``fit(method="lms")``: "auto" (default: "numba" when numba
+        imports, else "numpy"), "numba" (the loop compiled, :mod:`adpkit.learners._lms_numba`;
+        about 50x faster) or "numpy" (the loop in Python). Both call the same step function
+        :func:`lms_step` of (5)-(9) (the compiled one is the same source compiled), so they
+        agree to rounding (BLAS summation order, ~1e-15 relative)
     """
 
     alpha_s: float = option(0.09, gt=0)
@@ -125,6 +131,7 @@ class IdentifierOptions(Options):
     rank_rtol: float | None = option(None, gt=0, lt=1)
     ridge: float = option(0.0, ge=0)
     max_weight_amplification: float = option(1e3, gt=0)
+    backend: Literal["auto", "numpy", "numba"] = "auto"
 
 
 @dataclass(frozen=True)
@@ -359,19 +366,18 @@ class NNIdentifier:
         self, W: FloatArray, lam: float, xt: FloatArray, s: FloatArray, x_next: FloatArray, k: int
     ) -> tuple[FloatArray, float, FloatArray]:
         o = self.options
-        D = float(xt @ xt) + o.C_s
-        x_hat_next = s @ W + lam * xt / D  # eqs. (5), (6)
-        xt_next = x_next - x_hat_next
-        W = W + o.alpha_s * np.outer(s, xt_next)  # eq. (8)
-        lam = lam + o.beta_s * float(xt_next @ xt) / D  # eq. (9)
-        err = float(np.sqrt(xt_next @ xt_next))
-        if not np.isfinite(err) or err > o.divergence_bound or not np.isfinite(lam):
-            raise DivergenceError(
-                f"identifier diverged at step {k + 1}: ||x_tilde|| = {err:.3g} exceeds "
-                f"{o.divergence_bound:g} (or is not finite); lower alpha_s (now "
-                f"{o.alpha_s:g}; needs alpha_s ||sigma||^2 < 2) or scale the data"
-            )
+        W, lam, xt_next, err = lms_step(W, lam, xt, s, x_next, o.alpha_s, o.beta_s, o.C_s)
+        if not (np.isfinite(err) and err <= o.divergence_bound and np.isfinite(lam)):
+            raise self._divergence(k, err)
         return W, lam, xt_next
+
+    def _divergence(self, k: int, err: float) -> DivergenceError:
+        o = self.options
+        return DivergenceError(
+            f"identifier diverged at step {k + 1}: ||x_tilde|| = {err:.3g} exceeds "
+            f"{o.divergence_bound:g} (or is not finite); lower alpha_s (now "
+            f"{o.alpha_s:g}; needs alpha_s ||sigma||^2 < 2) or scale the data"
+        )
 
     def lyapunov(self, state: IdentifierState, W_ideal: ArrayLike, lam_ideal: float = 0.0) -> float:
         """L_k of eq. (10) for ideal weights ``W_ideal`` (L, n) and ideal lambda (default 0)."""
@@ -478,39 +484,62 @@ class NNIdentifier:
         W_ideal: ArrayLike | None, throw: bool,
     ) -> IdentifierFit:
         T = X.shape[0]
-        cont = np.zeros(T, dtype=bool)
-        cont[1:] = np.all(X[1:] == Xn[:-1], axis=1)
         W, lam, xt, k = st.W.copy(), st.lam, st.x_tilde.copy(), st.k
-        first_cont = st.x_expected is not None and np.array_equal(X[0], st.x_expected)
+        # keep[t]: sample t continues the episode of sample t-1 (else x_tilde_t = 0); keep[0]
+        # refers to the initial state in the first pass, and to the last sample in later ones
+        keep = np.zeros(T, dtype=bool)
+        keep[1:] = np.all(X[1:] == Xn[:-1], axis=1)
+        keep[0] = st.x_expected is not None and np.array_equal(X[0], st.x_expected)
+        keep_wrap = bool(np.array_equal(X[0], Xn[-1]))
         xts = np.empty((E * T, self.n_states))
         lams = np.empty(E * T + 1)
         lams[0] = lam
         Wid = None if W_ideal is None else self._W(W_ideal)
         lyap = None if Wid is None else np.empty(E * T + 1)
         if lyap is not None and Wid is not None:
-            lyap[0] = self.lyapunov(IdentifierState(W, lam, xt if first_cont else 0 * xt,
+            lyap[0] = self.lyapunov(IdentifierState(W, lam, xt if keep[0] else 0 * xt,
                                                     None, k), Wid)
         done, x_exp = 0, st.x_expected
         status, message = Status.SUCCESS, ""
         if st.diverged:
             status, message = Status.DIVERGED, "the initial state is frozen after a divergence"
-        try:
-            for e in range(E if not st.diverged else 0):
-                for t in range(T):
-                    if not (cont[t] or (t == 0 and (first_cont if e == 0 else
-                                                     np.array_equal(X[0], Xn[-1])))):
-                        xt = np.zeros(self.n_states)
-                    W, lam, xt = self._step(W, lam, xt, S[t], Xn[t], k)
-                    k += 1
-                    i = e * T + t
-                    xts[i], lams[i + 1] = xt, lam
-                    done, x_exp = i + 1, Xn[t]
-                    if lyap is not None and Wid is not None:
-                        lyap[i + 1] = self.lyapunov(IdentifierState(W, lam, xt, None, k), Wid)
-        except DivergenceError as exc:
-            if throw and self.options.on_divergence == "raise":
-                raise
-            status, message = Status.DIVERGED, str(exc)
+        elif self._use_numba():
+            from adpkit.learners import _lms_numba as compiled
+
+            o = self.options
+            done, W, lam, xt, err = compiled.lms_fit(
+                np.ascontiguousarray(S, dtype=float), np.ascontiguousarray(Xn, dtype=float),
+                W, float(lam), xt, keep, keep_wrap, E, float(o.alpha_s), float(o.beta_s),
+                float(o.C_s), float(o.divergence_bound),
+                np.zeros((0, 0)) if Wid is None else np.ascontiguousarray(Wid, dtype=float),
+                xts, lams, np.zeros(0) if lyap is None else lyap)
+            lam = float(lam)
+            k += done
+            if done:
+                x_exp = Xn[(done - 1) % T]
+            if done < E * T:
+                exc = self._divergence(k, float(err))
+                if throw and o.on_divergence == "raise":
+                    raise exc
+                status, message = Status.DIVERGED, str(exc)
+        else:
+            try:
+                for e in range(E):
+                    for t in range(T):
+                        if not (keep[t] if e == 0 or t > 0 else keep_wrap):
+                            xt = np.zeros(self.n_states)
+                        W, lam, xt = self._step(W, lam, xt, S[t], Xn[t], k)
+                        k += 1
+                        i = e * T + t
+                        xts[i], lams[i + 1] = xt, lam
+                        done, x_exp = i + 1, Xn[t]
+                        if lyap is not None and Wid is not None:
+                            lyap[i + 1] = self.lyapunov(IdentifierState(W, lam, xt, None, k),
+                                                        Wid)
+            except DivergenceError as exc:
+                if throw and self.options.on_divergence == "raise":
+                    raise
+                status, message = Status.DIVERGED, str(exc)
         diverged = status is Status.DIVERGED
         final = IdentifierState(W, lam, xt, None if x_exp is None else np.array(x_exp), k,
                                 diverged=diverged)
@@ -530,6 +559,17 @@ class NNIdentifier:
             lam=lams[: done + 1], lyapunov=None if lyap is None else lyap[: done + 1],
             status=status, message=message, n_iter=done, stats=stats,
         )
+
+    def _use_numba(self) -> bool:
+        """backend "numba" (numba must import), or "auto" where numba imports."""
+        backend = self.options.backend
+        if backend == "numpy":
+            return False
+        from adpkit.learners._sliding_ls import numba
+
+        if numba is None and backend == "numba":
+            raise missing_dependency("numba", "fast")
+        return numba is not None
 
     def _fit_lstsq(
         self, S: FloatArray, Xn: FloatArray, st: IdentifierState, n_epochs: int, throw: bool
@@ -584,3 +624,21 @@ class NNIdentifier:
             f"basis={self.basis!r}, "
             f"alpha_s={o.alpha_s:g}, beta_s={o.beta_s:g}, C_s={o.C_s:g})"
         )
+
+
+def lms_step(
+    W: FloatArray, lam: float, xt: FloatArray, s: FloatArray, x_next: FloatArray,
+    alpha_s: float, beta_s: float, C_s: float,
+) -> tuple[FloatArray, float, FloatArray, float]:
+    """One step of (5), (6), (8), (9): (w_hat_{k+1}, lambda_{k+1}, x_tilde_{k+1}, its norm).
+
+    W (L, n) w_hat_k, xt (n,) x_tilde_k, s (L,) sigma(z_k), x_next (n,) x_{k+1}. Written in the
+    subset of numpy that numba compiles: :mod:`adpkit.learners._lms_numba` compiles this very
+    function for the sample loop of ``fit`` (one source of the laws).
+    """
+    D = float(xt @ xt) + C_s
+    x_hat_next = s @ W + lam * xt / D  # eqs. (5), (6)
+    xt_next = x_next - x_hat_next
+    W = W + alpha_s * np.outer(s, xt_next)  # eq. (8)
+    lam = lam + beta_s * float(xt_next @ xt) / D  # eq. (9)
+    return W, lam, xt_next, float(np.sqrt(xt_next @ xt_next))
