@@ -104,28 +104,35 @@ def accuracy(seeds: range, **options: object) -> tuple[int, int, float, float, f
             float(np.nanmax(a)), refac)
 
 
-def tracker_rate(B: int, T: int) -> tuple[float, float]:
-    """(seconds, learner-steps/s) of the S0-07 tracker (numpy path; its (26) is the truncated
-    SVD pseudo-inverse of ``critic_update``, rcond 0.1), B learners, T steps."""
-    from adpkit.learners.online_tracker import rotating_reference
+def tracker_rate(B: int, T: int, solver: str = "lstsq") -> tuple[float, float]:
+    """(seconds, learner-steps/s) of the S0-07 tracker (numpy path), B learners, T steps, with
+    its (26) solved by ``solver``: "lstsq" (the truncated SVD pseudo-inverse of
+    ``critic_update``, rcond 0.1, the default) or "window" (the damped (26) with the factor
+    carried, compiled kernel; a short warm-up run first loads or compiles it)."""
+    from adpkit.learners.online_tracker import OnlineTrackerOptions, rotating_reference
     from adpkit.reproductions.paper_factories import dierks2009_tracker
 
-    tr = dierks2009_tracker(np.random.default_rng(0))
+    tr = dierks2009_tracker(np.random.default_rng(0), OnlineTrackerOptions(solver=solver))
     x0 = np.zeros((B, 2)) if B > 1 else np.zeros(2)
+    rng = list(range(B)) if B > 1 else 0
+    tr.run(x0, rotating_reference(15), rng, throw=False)  # warm-up (past the first update)
     t0 = time.perf_counter()
-    tr.run(x0, rotating_reference(T), list(range(B)) if B > 1 else 0, throw=False)
+    tr.run(x0, rotating_reference(T), rng, throw=False)
     t = time.perf_counter() - t0
     return t, B * T / t
 
 
-def identifier_rate(T: int) -> tuple[float, float]:
-    """(seconds, samples/s) of the identifier's LMS fit (no per-step solve), T samples."""
+def identifier_rate(T: int, backend: str = "auto") -> tuple[float, float]:
+    """(seconds, samples/s) of the identifier's LMS fit over T samples: ``backend`` "numpy"
+    (the per-sample loop in Python, the path before issue 12) or "auto" (the compiled loop; a
+    short warm-up fit first loads or compiles it)."""
     from adpkit.learners.identifier import NNIdentifier
 
     rng = np.random.default_rng(0)
-    ident = NNIdentifier.random(2, 1, rng, n_hidden=10)
+    ident = NNIdentifier.random(2, 1, rng, n_hidden=10, backend=backend)
     X, U = rng.uniform(-1, 1, (T, 2)), rng.uniform(-1, 1, (T, 1))
     Xn = X @ SYS.A.T + U @ SYS.B.T
+    ident.fit(X[:10], U[:10], Xn[:10], throw=False)  # warm-up
     t0 = time.perf_counter()
     ident.fit(X, U, Xn, throw=False)
     t = time.perf_counter() - t0
@@ -159,9 +166,13 @@ def main() -> None:
         for B, T in np_steps.items():
             rows.append((f"numpy backend, solver={solver}", B, T,
                          *rate(B, T, solver=solver, backend="numpy")))
-    for B, T in ((1, np_steps[1] * 2), (64, np_steps[1])):
-        rows.append(("tracker (S0-07, numpy, SVD)", B, T, *tracker_rate(B, T)))
-    rows.append(("identifier LMS fit (no per-step solve)", 1, 2000, *identifier_rate(2000)))
+    for solver in ("lstsq", "window"):
+        for B, T in ((1, np_steps[1] * 2), (64, np_steps[1]), (1024, np_steps[1024])):
+            rows.append((f"tracker (S0-07), solver={solver}", B, T,
+                         *tracker_rate(B, T, solver)))
+    for backend, T in (("numpy", 2000), ("auto", 100_000)):
+        rows.append((f"identifier LMS fit, backend={backend}", 1, T,
+                     *identifier_rate(T, backend)))
     base = rows[0][4]
     lines = [f"{'path':40s} {'learners':>8s} {'steps':>6s} {'seconds':>8s} "
              f"{'learner-steps/s':>16s} {'vs loop':>8s}"]

@@ -111,9 +111,9 @@ class OnlineTrackerOptions(Options):
         by a rank-one update and downdate, :mod:`adpkit.learners._tracker_window`). See the
         module docstring for how the two compare
     ridge : solver "window": relative Tikhonov weight, in (0, 1). The filter s^2 / (s^2 + lam)
-        halves a singular value s = sqrt(lam); with trace(X^T X) = |s|^2 about 1.3 s_max^2 on
-        S0-07's windows, ridge = RIDGE_DEFAULT puts that knee near the 0.1 s_max cutoff of
-        "lstsq" (the damping is lam ~ (0.1 s_max)^2)
+        halves a singular value s = sqrt(lam); with trace(X^T X) = |s|^2 between 1.0 and 1.9
+        s_max^2 on S0-07's windows (median 1.2), ridge = RIDGE_DEFAULT = 1e-2 puts that knee
+        at 0.10-0.14 s_max, about the 0.1 s_max cutoff of "lstsq"
     refactor_every : solver "window": steps between re-factorizations from scratch, >= 1 (the
         factor is also re-built when an update breaks down or ridge * trace(X^T X) drifts by
         more than a factor 4 from the lam it was built with; lam is fixed in between)
