@@ -68,10 +68,12 @@ Shapes: transitions x (N, n), u (N, m); phi (N, L) on z (N, n + m); W_A (L_A, m)
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, overload
 
 import numpy as np
+import scipy.linalg as sla
 
 from adpkit._linalg import (
     as_generator,
@@ -94,7 +96,18 @@ from adpkit.errors import (
 from adpkit.options import option, resolve_options
 from adpkit.oracles.riccati import spectral_radius
 from adpkit.solution import Solution, Status, finish, status_of
-from adpkit.solvers.dhp import linear_map, quadratic_P
+from adpkit.solvers.dhp import (
+    SolutionBatch,
+    _batch_weights,
+    _full_rank_rows,
+    _generators,
+    _initial_states,
+    _per_learner,
+    _solution_batch,
+    _sqrt_information_update_rows,
+    linear_map,
+    quadratic_P,
+)
 from adpkit.solvers.hdp import (
     VALUE_SIGN_RTOL,
     _ActorBoxOptions,
@@ -211,23 +224,40 @@ def _argmin_q(basis: Basis, w: FloatArray, X: FloatArray, U0: FloatArray, lo: Fl
     HDP's pointwise Newton (:func:`adpkit.solvers.hdp._box_newton`) on dQ/du with the merit
     Q (slack 1e-14 |Q|), the m = 1 grid seed, and the stop at max |dQ/du| <= 1e-10 of its
     start.
+
+    A batch of learners passes one critic and one box per point: w (N, L), lo and hi (N, m);
+    the m = 1 grid seed is then taken here, over each point's own box, with the rule of
+    :func:`~adpkit.solvers.hdp._box_newton` (the best grid point where it beats U0).
     """
     n = X.shape[1]
+    rows = w.ndim == 2
 
     def J(U: FloatArray) -> FloatArray:
-        return _q(basis, w, X, U)
+        Phi = basis(_z(X, U))
+        return np.einsum("nl,nl->n", Phi, w) if rows else Phi @ w
 
     def grad(U: FloatArray) -> FloatArray:  # dQ/du = dphi/du^T w
-        return np.asarray(np.einsum("nlj,l->nj",
+        return np.asarray(np.einsum("nlj,nl->nj" if rows else "nlj,l->nj",
                                     basis.jacobian(_z(X, U))[..., n:], w), dtype=float)
 
     def linearize(U: FloatArray, Ju: FloatArray, _: FloatArray | None
                   ) -> tuple[FloatArray, FloatArray]:
         return grad(U), 1e-14 * np.abs(Ju)
 
+    n_grid = opts.n_grid
+    if lo.ndim == 2:
+        U0 = np.clip(U0, lo, hi)
+        if U0.shape[1] == 1 and n_grid >= 2:
+            grid = np.linspace(lo[:, 0], hi[:, 0], n_grid, axis=1)  # (N, n_grid)
+            fg = np.einsum("ngl,nl->ng", basis(_z(X[:, None, :], grid[:, :, None])), w)
+            best = np.argmin(fg, axis=1)
+            pick = np.arange(X.shape[0])
+            better = fg[pick, best] < J(U0)
+            U0[better, 0] = grid[pick, best][better]
+        n_grid = 0
     U, _, _, done = _box_newton(
         U0, lo, hi, lambda U: (J(U), None), grad, linearize, R_min=R_min,
-        newton_iter=opts.newton_iter, n_grid=opts.n_grid,
+        newton_iter=opts.newton_iter, n_grid=n_grid,
         grid_merit=lambda grid: basis(_z(X[:, None, :], grid[None, :, None])) @ w,
         stop_size=lambda g, Ju: float(np.max(np.abs(g))))
     return U, done
@@ -238,6 +268,24 @@ def _linear_gain(actor: Basis, W_A: FloatArray, x_e: FloatArray) -> FloatArray:
     return np.asarray(-np.einsum("lm,li->mi", W_A, actor.jacobian(x_e)), dtype=float)
 
 
+@overload
+def adhdp(system: DiscreteTimeSystem | None, cost: Any, critic_basis: Basis, actor_basis: Basis,
+          *, mode: Mode = ..., rng: np.random.Generator | int | None = ...,
+          data: Transitions | None = ..., W_A0: ArrayLike | None = ...,
+          x0: ArrayLike | None = ..., equilibrium: ArrayLike | None = ...,
+          options: ADHDPOptions | None = ..., throw: bool = ...,
+          **option_keywords: Any) -> ADHDPSolution: ...
+
+
+@overload
+def adhdp(system: DiscreteTimeSystem | None, cost: Any, critic_basis: Basis, actor_basis: Basis,
+          *, mode: Mode = ..., rng: Sequence[np.random.Generator | int] | np.ndarray,
+          data: Transitions | None = ..., W_A0: ArrayLike | None = ...,
+          x0: ArrayLike | None = ..., equilibrium: ArrayLike | None = ...,
+          options: ADHDPOptions | None = ..., throw: bool = ...,
+          **option_keywords: Any) -> SolutionBatch: ...
+
+
 def adhdp(
     system: DiscreteTimeSystem | None,
     cost: Any,
@@ -245,14 +293,16 @@ def adhdp(
     actor_basis: Basis,
     *,
     mode: Mode = "batch",
-    rng: np.random.Generator | int | None = None,
+    rng: np.random.Generator | int | Sequence[np.random.Generator | int] | np.ndarray | None
+    = None,
     data: Transitions | None = None,
     W_A0: ArrayLike | None = None,
+    x0: ArrayLike | None = None,
     equilibrium: ArrayLike | None = None,
     options: ADHDPOptions | None = None,
     throw: bool = True,
     **option_keywords: Any,
-) -> ADHDPSolution:
+) -> ADHDPSolution | SolutionBatch:
     """Action-dependent HDP: Q(x, u) from transitions, the actor from dQ/du = 0 (module doc).
 
     Parameters
@@ -266,17 +316,25 @@ def adhdp(
     actor_basis : sigma on x, ``n_inputs == n`` (``PolynomialBasis(n, (1,))``: linear actor).
     mode : ``"batch"`` (value iteration on one batch) or ``"online"`` (sample-by-sample
         critic, policy periods).
-    rng : numpy Generator or int seed; required whenever data are collected.
+    rng : numpy Generator or int seed; required whenever data are collected. Online mode
+        also takes a sequence of B of them (a list, a tuple or a 1-D array of seeds): B
+        independent learners in one vectorized call, learner b the single call with
+        ``rng[b]`` (module docstring, "Batches").
     data : batch mode: the transitions to learn from (then nothing is measured).
     W_A0 : initial actor weights (L_A, m) (default 0): the behaviour policy of the batch
-        collection, and in online mode the initial policy, which must be stabilizing.
+        collection, and in online mode the initial policy, which must be stabilizing; for a
+        batch also one per learner, (B, L_A, m).
+    x0 : online mode: the first state (n,) (default: drawn as the resets are); for a batch
+        (n,) shared or (B, n), one per learner.
     equilibrium : x_e (default 0), where the actor is linearized for the closed-loop check.
     options : an :class:`ADHDPOptions`; its fields may also be given as keywords.
     throw : raise the error of a failed status and warn on MAX_ITER (True), or return it.
 
     Returns
     -------
-    ADHDPSolution
+    ADHDPSolution, or for a sequence ``rng`` a :class:`~adpkit.solvers.dhp.SolutionBatch` of
+    B of them (its status: SUCCESS when all succeed; ``throw=False`` keeps every learner's
+    result when some fail).
 
     Raises
     ------
@@ -343,6 +401,19 @@ def adhdp(
                              f"{basis.n_inputs}")
     x_e = _equilibrium(equilibrium, n)
     La = actor_basis.n_features
+    if x0 is not None and mode != "online":
+        raise InvalidParameterError("x0 is for mode='online'; batch mode draws i.i.d. states")
+    gens = _generators(rng)
+    if gens is not None:
+        if mode != "online" or system is None:
+            raise InvalidParameterError(
+                "rng as a sequence (a batch of independent learners) is for mode='online'; "
+                "batch mode learns from one data set: pass one Generator or seed")
+        B = len(gens)
+        W_Ab = _batch_weights("W_A0", W_A0, B, (La, m))
+        return finish(_online_batch(system, cost, critic_basis, actor_basis, x_e, opts, W_Ab,
+                                    gens, _initial_states(x0, B, n)), throw)
+    x_first = _initial_states(x0, None, n)
     W_A = _initial("W_A0", W_A0, (La, m), np.zeros((La, m)))
     gen = None
     if data is None:
@@ -351,7 +422,7 @@ def adhdp(
                 "rng is required when adhdp measures data (online mode, or batch without "
                 "data=): pass a numpy Generator or an int seed; nothing is seeded silently")
         gen = as_generator(rng)
-    run = _Run(system, cost, critic_basis, actor_basis, x_e, opts, W_A, mode)
+    run = _Run(system, cost, critic_basis, actor_basis, x_e, opts, W_A, mode, x_first)
     try:
         converged = run.batch(data, gen) if mode == "batch" else run.online(gen)
     except (DivergenceError, InsufficientExcitationError, NotStabilizingError) as exc:
@@ -373,6 +444,7 @@ class _Run:
     opts: ADHDPOptions
     W_A: FloatArray
     mode: str
+    x0: FloatArray | None = None
 
     def __post_init__(self) -> None:
         self.n, self.m = int(self.cost.n_states), int(self.cost.n_inputs)
@@ -461,7 +533,7 @@ class _Run:
                 return gen.uniform(-s, s, n)
             return s * gen.standard_normal(n)
 
-        x = draw()
+        x = draw() if self.x0 is None else self.x0
         step = 0
         for j in range(o.max_iter):
             Rz = sqrt_information_prior(self.w, o.rls_init)
@@ -547,7 +619,6 @@ class _Run:
         data = self.data
         if data is None:  # every form measures or is given a batch before it returns
             raise InvalidParameterError("adhdp ended without data")
-        what = f"adhdp ({self.mode})"
         st = self.stats
         if self.mode == "batch":
             Phi = self.critic(_z(data.x, data.u))
@@ -558,6 +629,12 @@ class _Run:
         st["bellman_residual"] = float(np.max(np.abs(res)))
         V = self.value_on(np.concatenate([data.x, data.x_next]), self.w)
         st["min_value"] = float(np.min(V))
+        self.closed_loop_stats(data)
+        return self.decide(converged, V)
+
+    def closed_loop_stats(self, data: Transitions) -> None:
+        """``spectral_radius`` of the closed loop estimated model-free from ``data``."""
+        st = self.stats
         K = _linear_gain(self.actor, self.W_A, self.x_e)
         try:
             M, cond = closed_loop_estimate(data, K, rank_rtol=self.opts.rank_rtol)
@@ -567,6 +644,11 @@ class _Run:
             st["spectral_radius"] = float("nan")
         st["spectral_radius_of"] = ("A_hat - B_hat K, [A_hat B_hat] fit to the last batch, K the "
                                     "actor's gain at x_e")
+
+    def decide(self, converged: bool, V: FloatArray) -> ADHDPSolution:
+        """The status of a finished run from ``stats`` and V on the data's states."""
+        what = f"adhdp ({self.mode})"
+        st = self.stats
         n_iter = len(self.hist_Q) - 1
         if not converged:
             return self.solution(Status.MAX_ITER, (
@@ -587,3 +669,206 @@ class _Run:
             return self.solution(Status.NOT_STABILIZING, (
                 f"{done} (not < 1, or not estimable): the final policy is not stabilizing"))
         return self.solution(Status.SUCCESS, done)
+
+
+def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: Basis,
+                  x_e: FloatArray, opts: ADHDPOptions, W_A: FloatArray,
+                  gens: list[np.random.Generator], x0: FloatArray | None) -> SolutionBatch:
+    """``mode="online"`` for B independent learners at once (module docstring, "Batches").
+
+    Learner b is :meth:`_Run.online` with ``gens[b]``: the same draws in the same order; the
+    plant step, the bases, the B square-root information updates (one stacked QR per sample),
+    the full-rank checks, the triangular solves and the actor's minimization and least squares
+    are each one call over the active learners. A learner leaves the batch when it converges
+    or fails. Per learner (not per sample): the initial actor's closed-loop check and the
+    final closed-loop estimate (:func:`~adpkit.solvers.lqr.closed_loop_estimate`).
+    """
+    B, n, m = len(gens), int(cost.n_states), int(cost.n_inputs)
+    L, La = critic.n_features, actor.n_features
+    runs = [_Run(system, cost, critic, actor, x_e, opts, W_A[b].copy(), "online")
+            for b in range(B)]
+    ex = opts.exploration or Exploration(reset_every=10, probe_std=1.0)
+    T = opts.period if opts.period is not None else 4 * L
+    s = float(ex.state_scale)
+    R_min = runs[0].R_min
+
+    def draw(g: np.random.Generator) -> FloatArray:
+        if ex.state_distribution == "uniform":
+            return g.uniform(-s, s, n)
+        return s * g.standard_normal(n)
+
+    w = np.zeros((B, L))
+    active, converged = np.ones(B, dtype=bool), np.zeros(B, dtype=bool)
+    failed: dict[int, tuple[Status, str]] = {}
+
+    def fail(i: int, why: Status, text: str) -> None:
+        failed[i] = (why, f"adhdp (online): {text}")
+        active[i] = False
+
+    x = np.stack([draw(g) for g in gens]) if x0 is None else x0.copy()
+    step = 0
+    for j in range(opts.max_iter):
+        if not active.any():
+            break
+        # the prior of each period around the learner's weights (sqrt_information_prior)
+        Rz = np.zeros((B, L + 1, L + 1))
+        Rz[:, :L, :L] = np.eye(L) / np.sqrt(opts.rls_init)
+        Rz[:, :L, L] = (Rz[:, :L, :L] @ w[..., None])[..., 0]
+        X, U, Xn = np.zeros((B, T, n)), np.zeros((B, T, m)), np.zeros((B, T, n))
+        for k in range(T):
+            a = np.flatnonzero(active)
+            if not a.size:
+                break
+            xk = x[a]
+            probe = np.stack([gens[i].standard_normal(m) for i in a])
+            u = _per_learner(actor(xk), W_A[a]) + ex.probe_std * probe
+            x_next = np.asarray(system.step(xk, u), dtype=float)
+            big = np.max(np.abs(x_next), axis=1)
+            bad = ~(np.isfinite(big) & (big <= opts.divergence_bound))
+            for i, b_ in zip(a[bad], big[bad], strict=True):
+                fail(int(i), Status.DIVERGED,
+                     f"online data diverged in period {j}: max |x| = {b_:.3g} > "
+                     f"divergence_bound {opts.divergence_bound:g} (is the actor stabilizing?)")
+            if bad.any():
+                a, xk, u, x_next = a[~bad], xk[~bad], u[~bad], x_next[~bad]
+                if not a.size:
+                    break
+            X[a, k], U[a, k], Xn[a, k] = xk, u, x_next
+            z_next = _z(x_next, _per_learner(actor(x_next), W_A[a]))
+            Rz_a = Rz[a]
+            _sqrt_information_update_rows(Rz_a, critic(_z(xk, u)) - critic(z_next),
+                                          cost.stage(xk, u))
+            Rz[a] = Rz_a
+            step += 1
+            if step % ex.reset_every == 0:
+                for i in a:
+                    x[i] = draw(gens[i])
+            else:
+                x[a] = x_next
+        a = np.flatnonzero(active)
+        if not a.size:
+            break
+        for i in a:
+            runs[i].data = period = Transitions(X[i], U[i], Xn[i])
+            runs[i].n_samples += T
+            if j == 0:
+                try:
+                    runs[i]._check_initial(period)
+                except NotStabilizingError as exc:
+                    fail(int(i), Status.NOT_STABILIZING, str(exc))
+        a = np.flatnonzero(active)
+        if not a.size:
+            break
+        Xa, Ua, Xna = X[a].reshape(-1, n), U[a].reshape(-1, m), Xn[a].reshape(-1, n)
+        Dphi = critic(_z(Xa, Ua)) - critic(_z(Xna, _per_learner(actor(Xna), W_A[a])))
+        fit = _full_rank_rows(Dphi.reshape(a.size, T, L), None, rtol=opts.rank_rtol,
+                              hint=_EXCITE,
+                              what=f"adhdp online period {j}: the Q-evaluation regressor")
+        for idx, text in fit.errors.items():
+            fail(int(a[idx]), Status.NOT_EXCITED, text)
+        for ix in np.flatnonzero(fit.ok):
+            runs[a[ix]].stats["critic_condition"].append(float(fit.condition[ix]))
+        keep = fit.ok
+        a = a[keep]
+        if not a.size:
+            continue
+        w_new = sla.solve_triangular(Rz[a, :L, :L], Rz[a, :L, L:])[..., 0]
+        Xa = X[a].reshape(-1, n)
+        Pv = np.einsum("nl,nl->n", critic(_z(Xa, _per_learner(actor(Xa), W_A[a]))),
+                       np.repeat(w_new, T, axis=0)).reshape(a.size, T)
+        neg = np.min(Pv, axis=1) < -VALUE_SIGN_RTOL * np.maximum(1.0, np.max(Pv, axis=1))
+        for ix in np.flatnonzero(neg):
+            fail(int(a[ix]), Status.NOT_STABILIZING, (
+                f"adhdp online period {j}: the evaluated Q gives V(x) = Q(x, u(x)) < 0 "
+                f"(min {np.min(Pv[ix]):.3g}) on the period's states, so the actor of this "
+                "period is not stabilizing (policy iteration needs a stabilizing W_A0)"))
+        a, w_new = a[~neg], w_new[~neg]
+        # _Run.record per learner: the divergence check, the change, the stopping rule
+        big = np.maximum(np.max(np.abs(w_new), axis=1), np.max(np.abs(W_A[a]), axis=(1, 2)))
+        wild = ~(np.all(np.isfinite(w_new), axis=1) & np.all(np.isfinite(W_A[a]), axis=(1, 2))
+                 & (big <= opts.value_bound))
+        for ix in np.flatnonzero(wild):
+            fail(int(a[ix]), Status.DIVERGED,
+                 f"the weights diverged at iteration {j + 1}: max |w| = {big[ix]:.3g} (bound "
+                 f"{opts.value_bound:g})")
+        a, w_new = a[~wild], w_new[~wild]
+        if not a.size:
+            continue
+        change = np.max(np.abs(w_new - w[a]), axis=1)
+        done = change <= opts.tol * np.maximum(1.0, np.max(np.abs(w_new), axis=1))
+        w[a] = w_new
+        for c, i in enumerate(a):
+            r = runs[i]
+            r.stats["final_change"] = float(change[c])
+            r.w = w_new[c].copy()
+            r.hist_Q.append(r.w.copy())
+            r.hist_A.append(W_A[i].copy())
+        # the actor from the new critics: dQ/du = 0 at the period's states (_Run.improve)
+        states = np.concatenate([X[a], Xn[a]], axis=1)  # (A, 2T, n)
+        boxes = [_u_box(opts.u_bounds, states[c], m, cost) for c in range(a.size)]
+        lo = np.repeat(np.stack([bx[0] for bx in boxes]), 2 * T, axis=0)
+        hi = np.repeat(np.stack([bx[1] for bx in boxes]), 2 * T, axis=0)
+        Sf = states.reshape(-1, n)
+        Sig = actor(Sf)
+        U_star, its = _argmin_q(critic, np.repeat(w_new, 2 * T, axis=0), Sf,
+                                _per_learner(Sig, W_A[a]), lo, hi, opts, R_min)
+        afit = _full_rank_rows(Sig.reshape(a.size, 2 * T, La),
+                               U_star.reshape(a.size, 2 * T, m), rtol=opts.rank_rtol,
+                               what="adhdp actor least squares (dQ/du = 0)",
+                               hint="the states do not excite every actor feature")
+        resid = np.max(np.abs(_per_learner(Sig, np.where(
+            afit.ok[:, None, None], afit.w, 0.0)) - U_star).reshape(a.size, -1), axis=1)
+        for c, i in enumerate(a):
+            r = runs[i]
+            r.stats["newton_iterations"] += its
+            if not afit.ok[c]:
+                fail(int(i), Status.NOT_EXCITED, afit.errors[c])
+                continue
+            r.stats["actor_condition"] = float(afit.condition[c])
+            r.stats["actor_fit_residual"] = float(resid[c])
+            W_A[i] = afit.w[c]
+            r.W_A = W_A[i].copy()
+            r.hist_A[-1] = r.W_A.copy()
+            if done[c]:
+                converged[i], active[i] = True, False
+    return _batch_verdicts(runs, failed, converged, W_A, w, T)
+
+
+def _batch_verdicts(runs: list[_Run], failed: dict[int, tuple[Status, str]],
+                    converged: np.ndarray, W_A: FloatArray, w: FloatArray,
+                    T: int) -> SolutionBatch:
+    """:meth:`_Run.verdict` for the learners of a batch that did not fail: the Bellman
+    residual and V on the last period's data stacked, the closed-loop estimate per learner."""
+    C = [b for b in range(len(runs)) if b not in failed]
+    learners: list[Solution] = []
+    checks: dict[int, FloatArray] = {}
+    if C:
+        r0 = runs[0]
+        n, m = r0.n, r0.m
+        data = [d for b in C if (d := runs[b].data) is not None]
+        if len(data) != len(C):  # every learner that did not fail measured a period
+            raise InvalidParameterError("adhdp ended without data")
+        Xa = np.stack([d.x for d in data]).reshape(-1, n)
+        Ua = np.stack([d.u for d in data]).reshape(-1, m)
+        Xna = np.stack([d.x_next for d in data]).reshape(-1, n)
+        crit, act = r0.critic, r0.actor
+        wr = np.repeat(w[C], T, axis=0)
+        Dphi = crit(_z(Xa, Ua)) - crit(_z(Xna, _per_learner(act(Xna), W_A[C])))
+        res = (np.einsum("nl,nl->n", Dphi, wr) - r0.cost.stage(Xa, Ua)).reshape(len(C), T)
+        S = np.concatenate([Xa.reshape(len(C), T, n), Xna.reshape(len(C), T, n)], axis=1)
+        Sf = S.reshape(-1, n)
+        V = np.einsum("nl,nl->n", crit(_z(Sf, _per_learner(act(Sf), W_A[C]))),
+                      np.repeat(w[C], 2 * T, axis=0)).reshape(len(C), 2 * T)
+        for c, b in enumerate(C):
+            runs[b].stats["bellman_residual"] = float(np.max(np.abs(res[c])))
+            runs[b].stats["min_value"] = float(np.min(V[c]))
+            checks[b] = V[c]
+    for b, r in enumerate(runs):
+        if b in failed:
+            learners.append(r.solution(*failed[b]))
+            continue
+        if r.data is None:  # measured above
+            raise InvalidParameterError("adhdp ended without data")
+        r.closed_loop_stats(r.data)
+        learners.append(r.decide(bool(converged[b]), checks[b]))
+    return _solution_batch(learners, "adhdp (online)", {})

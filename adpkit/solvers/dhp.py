@@ -85,22 +85,23 @@ W_A (L_A, m).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any, overload
 
 import numpy as np
 
 from adpkit._linalg import full_rank_pinv
 from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
-from adpkit._validation import as_float_array
+from adpkit._validation import as_float_array, batched_weights
 from adpkit.bases.base import Basis
 from adpkit.bases.polynomial import PolynomialBasis
 from adpkit.errors import (
     DivergenceError,
     InsufficientExcitationError,
     InvalidParameterError,
+    ShapeError,
 )
 from adpkit.options import option, resolve_options
 from adpkit.oracles.riccati import spectral_radius
@@ -123,8 +124,8 @@ from adpkit.solvers.hdp import (
 )
 from adpkit.systems.base import numerical_jacobian
 
-__all__ = ["DHPOnlineOptions", "DHPOptions", "DHPSolution", "GDHPOptions", "GDHPSolution", "dhp",
-           "dhp_online", "gdhp"]
+__all__ = ["DHPOnlineOptions", "DHPOptions", "DHPSolution", "GDHPOptions", "GDHPSolution",
+           "SolutionBatch", "dhp", "dhp_online", "gdhp"]
 
 #: Gauss-Legendre nodes of the line integral V(x) = int_0^1 lambda(x_e + s dx) . dx ds (DHP)
 _GL_NODES = 8
@@ -384,8 +385,10 @@ def _closed_loop_parts(pb: _Problem, W_A: FloatArray) -> tuple[FloatArray, Float
 
 def _loop_jacobian(mdl: _CostateModel, X: FloatArray, U: FloatArray, W_A: FloatArray,
                    dSig: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """du/dx = W_A^T dsigma/dx (N, m, n) and dF/dx + dF/du du/dx (N, n, n) at (X, U)."""
-    dU = np.einsum("lm,nli->nmi", W_A, dSig)
+    """du/dx = W_A^T dsigma/dx (N, m, n) and dF/dx + dF/du du/dx (N, n, n) at (X, U).
+
+    W_A (L_A, m), or one per point (N, L_A, m) (a batch of learners, one state each)."""
+    dU = np.einsum("lm,nli->nmi" if W_A.ndim == 2 else "nlm,nli->nmi", W_A, dSig)
     return dU, mdl.Fx(X, U) + np.einsum("nij,njk->nik", mdl.G(X, U), dU)
 
 
@@ -805,20 +808,37 @@ class DHPOnlineOptions(DHPOptions):
     state_bound: float = option(1e6, gt=0)
 
 
+@overload
+def dhp_online(system: Any, cost: Any, critic_basis: Basis, actor_basis: Basis, *,
+               rng: np.random.Generator | int, model: Any = ...,
+               options: DHPOnlineOptions | None = ..., W_A0: ArrayLike | None = ...,
+               x0: ArrayLike | None = ..., equilibrium: ArrayLike | None = ...,
+               throw: bool = ..., **option_keywords: Any) -> DHPSolution: ...
+
+
+@overload
+def dhp_online(system: Any, cost: Any, critic_basis: Basis, actor_basis: Basis, *,
+               rng: Sequence[np.random.Generator | int] | np.ndarray, model: Any = ...,
+               options: DHPOnlineOptions | None = ..., W_A0: ArrayLike | None = ...,
+               x0: ArrayLike | None = ..., equilibrium: ArrayLike | None = ...,
+               throw: bool = ..., **option_keywords: Any) -> SolutionBatch: ...
+
+
 def dhp_online(
     system: Any,
     cost: Any,
     critic_basis: Basis,
     actor_basis: Basis,
     *,
-    rng: np.random.Generator | int,
+    rng: np.random.Generator | int | Sequence[np.random.Generator | int] | np.ndarray,
     model: Any = None,
     options: DHPOnlineOptions | None = None,
     W_A0: ArrayLike | None = None,
+    x0: ArrayLike | None = None,
     equilibrium: ArrayLike | None = None,
     throw: bool = True,
     **option_keywords: Any,
-) -> DHPSolution:
+) -> DHPSolution | SolutionBatch:
     """DHP on measured transitions, sample by sample: (D1) with the plant's x_{k+1}.
 
     The plant is stepped one sample at a time under the current actor, u_k = u_j(x_k) (no
@@ -834,23 +854,34 @@ def dhp_online(
     system : the plant, a :class:`~adpkit.DiscreteTimeSystem` (only ``step`` is used for the
         data; it is also the model when ``model`` is None).
     cost, critic_basis, actor_basis, equilibrium, throw : as :func:`dhp`.
-    rng : numpy Generator or int seed (the state resets).
+    rng : numpy Generator or int seed (the state resets); or a sequence of B of them (a list,
+        a tuple or a 1-D array of seeds): B independent learners in one vectorized call,
+        learner b the single call with ``rng[b]`` (module docstring, "Batches").
     model : the model of the Jacobians and of the actor's (D2): None (the plant's own), or an
         identified model as :func:`dhp` takes.
     options : a :class:`DHPOnlineOptions`; its fields may also be given as keywords.
-    W_A0 : initial actor weights (L_A, m) (default 0).
+    W_A0 : initial actor weights (L_A, m) (default 0); for a batch also one per learner,
+        (B, L_A, m).
+    x0 : the first state (n,) (default: drawn as the resets are); for a batch (n,) shared or
+        (B, n), one per learner.
 
     Returns
     -------
-    DHPSolution (``n_iter``: periods; ``stats["n_samples"]``: plant steps).
+    DHPSolution (``n_iter``: periods; ``stats["n_samples"]``: plant steps), or for a sequence
+    ``rng`` a :class:`SolutionBatch` of B of them (its status: SUCCESS when all succeed).
 
     Raises
     ------
     InvalidParameterError
-        A system that is not a DiscreteTimeSystem, a bad option or a missing ``rng``.
+        A system that is not a DiscreteTimeSystem, a bad option or a missing ``rng``; an
+        empty sequence ``rng`` or one Generator twice in it.
+    ShapeError
+        ``x0`` or ``W_A0`` of another shape (for a batch: another number of learners than
+        ``rng`` has).
     InsufficientExcitationError, DivergenceError, NotStabilizingError, InaccurateSolutionError
         (``throw=True``) As :func:`dhp`; DIVERGED also for measured states beyond
-        ``state_bound``.
+        ``state_bound``. For a batch the error of its status (the first failed learner's);
+        ``throw=False`` keeps every learner's result.
     """
     from adpkit._linalg import as_generator, full_rank_lstsq, sqrt_information_update
     from adpkit.systems.base import DiscreteTimeSystem
@@ -858,9 +889,15 @@ def dhp_online(
     if not isinstance(system, DiscreteTimeSystem):
         raise InvalidParameterError(
             f"system must be a DiscreteTimeSystem (it is stepped), got {type(system).__name__}")
+    gens = _generators(rng)
+    if gens is not None:
+        opts = resolve_options(DHPOnlineOptions, options, option_keywords)
+        return finish(_dhp_online_batch(system, cost, critic_basis, actor_basis, gens, model,
+                                        opts, W_A0, x0, equilibrium), throw)
     gen = as_generator(rng)
     opts = resolve_options(DHPOnlineOptions, options, option_keywords)
     n = system.n_states
+    x_first = _initial_states(x0, None, n)
     s = float(opts.state_scale)
     x_e0 = _equilibrium(equilibrium, n)
     region = np.stack([x_e0 - s, x_e0 + s, x_e0])  # the box the resets draw from
@@ -879,7 +916,7 @@ def dhp_online(
                              message)
 
     status = Status.MAX_ITER
-    x = pb.x_e + gen.uniform(-s, s, n)
+    x = pb.x_e + gen.uniform(-s, s, n) if x_first is None else x_first
     step = 0
     X = np.empty((T, n))
     try:
@@ -939,3 +976,458 @@ def dhp_online(
     else:
         status, message = _verdict("dhp_online", n_iter, stats, V, "costate_residual")
     return finish(solution(status, message), throw)
+
+
+# ------------------------------------------------------------------------------------------
+# batches of independent online learners
+# ------------------------------------------------------------------------------------------
+
+RNG = np.random.Generator | int
+
+
+@dataclass(frozen=True, eq=False)
+class SolutionBatch(Solution):
+    """B independent online learners run by one call (an :class:`adpkit.Solution`).
+
+    Returned by :func:`dhp_online` and :func:`adpkit.adhdp` (``mode="online"``) when ``rng``
+    is a sequence of B Generators or seeds. ``batch[b]`` is learner b's own solution (a
+    :class:`DHPSolution` or :class:`~adpkit.solvers.adhdp.ADHDPSolution`, with its own status,
+    message, histories and stats), equal to the single-learner call with ``rng[b]``; its
+    ``policy`` goes into :func:`adpkit.simulate` as it is.
+
+    Status: SUCCESS when every learner is SUCCESS; otherwise the status of the first learner
+    (in index order) that failed, or MAX_ITER when no learner failed otherwise. ``message``
+    counts the learners by status; ``n_iter`` is the largest learner's.
+
+    ``policy`` and ``value`` apply learner b to x[..., b, :] (x (..., B, n) -> (..., B, m)),
+    so ``simulate(system, batch.policy, x0 (B, n), T)`` runs every learner's closed loop from
+    its own initial state.
+
+    Attributes
+    ----------
+    learners : the B solutions, in the order of ``rng``
+    stats : ``n_learners``, ``status_counts`` ({status name: count}), ``n_iter`` (B,) and the
+        batch's model work (``model_calls``, ... : one call evaluates every active learner)
+    """
+
+    learners: tuple[Solution, ...]
+
+    def __len__(self) -> int:
+        return len(self.learners)
+
+    def __iter__(self) -> Iterator[Solution]:
+        return iter(self.learners)
+
+    def __getitem__(self, index: int) -> Solution:
+        return self.learners[index]
+
+    @property
+    def statuses(self) -> tuple[Status, ...]:
+        """Each learner's status."""
+        return tuple(s.status for s in self.learners)
+
+    @property
+    def succeeded(self) -> np.ndarray:
+        """(B,) bool: which learners ended with SUCCESS."""
+        return np.array([s.status is Status.SUCCESS for s in self.learners], dtype=bool)
+
+    def _stack(self, name: str) -> FloatArray | None:
+        parts = [getattr(s, name, None) for s in self.learners]
+        if any(p is None for p in parts):
+            return None
+        return np.stack([np.asarray(p, dtype=float) for p in parts])
+
+    @property
+    def P(self) -> FloatArray | None:
+        """(B, n, n) value matrices of an LQR form (V = x^T P_b x); None unless all have one."""
+        return self._stack("P")
+
+    @property
+    def K(self) -> FloatArray | None:
+        """(B, m, n) gains of an LQR form (u = -K_b x); None unless every learner has one."""
+        return self._stack("K")
+
+    @property
+    def W_A(self) -> FloatArray:
+        """(B, L_A, m) final actor weights."""
+        stack = self._stack("W_A")
+        if stack is None:
+            raise InvalidParameterError("these learners have no actor weights")
+        return stack
+
+    def policy(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """u_b = W_A,b^T sigma(x[..., b, :]): x (..., B, n) -> (..., B, m); ``t`` ignored."""
+        x = as_float_array("x", x, finite=False)
+        self._check_batch_axis(x)
+        basis = getattr(self.learners[0], "actor_basis")  # noqa: B009 (Solution has none)
+        return np.asarray(np.einsum("...bl,blm->...bm", basis(x), self.W_A), dtype=float)
+
+    def value(self, x: ArrayLike, t: float | None = None) -> FloatArray:
+        """V_b(x[..., b, :]): x (..., B, n) -> (..., B)."""
+        x = as_float_array("x", x, finite=False)
+        self._check_batch_axis(x)
+        return np.stack([s.value(x[..., b, :]) for b, s in enumerate(self.learners)], axis=-1)
+
+    def _check_batch_axis(self, x: FloatArray) -> None:
+        B = len(self.learners)
+        if x.ndim < 2 or x.shape[-2] != B:
+            raise ShapeError(f"x must have shape (..., {B}, n) (one state per learner of the "
+                             f"batch), got {x.shape}; use batch[b].policy for one learner")
+
+
+def _generators(rng: Any) -> list[np.random.Generator] | None:
+    """The Generators of a batch when ``rng`` is a sequence (seeds or Generators), else None."""
+    from adpkit._linalg import as_generator
+
+    if isinstance(rng, str | bytes) or not isinstance(rng, Sequence | np.ndarray):
+        return None
+    if isinstance(rng, np.ndarray) and rng.ndim != 1:
+        raise InvalidParameterError(f"rng as an array must be 1-D (B seeds), got {rng.shape}")
+    gens = [as_generator(r, f"rng[{i}]") for i, r in enumerate(rng)]
+    if not gens:
+        raise InvalidParameterError("rng is an empty sequence: give one Generator or seed per "
+                                    "learner of the batch")
+    seen: dict[int, int] = {}
+    for i, g in enumerate(gens):
+        if id(g) in seen:
+            raise InvalidParameterError(
+                f"rng[{seen[id(g)]}] and rng[{i}] are the same Generator: the learners of a batch "
+                "need independent streams (np.random.default_rng(seed) each, or spawn())")
+        seen[id(g)] = i
+    return gens
+
+
+def _initial_states(x0: ArrayLike | None, batch: int | None, n: int) -> FloatArray | None:
+    """x0 (n,) of one learner, or (B, n) / shared (n,) of a batch; None: drawn by the rng."""
+    if x0 is None:
+        return None
+    x = as_float_array("x0", x0)
+    if batch is None:
+        if x.shape != (n,):
+            raise ShapeError(f"x0 must have shape ({n},) for one learner, got {x.shape} (pass "
+                             "one rng per learner for a batch)")
+        return x.copy()
+    if x.shape == (n,):
+        return np.array(np.broadcast_to(x, (batch, n)))
+    if x.shape != (batch, n):
+        raise ShapeError(f"x0 must have shape ({n},) or ({batch}, {n}) (one state per rng: "
+                         f"{batch} were given), got {x.shape}")
+    return x.copy()
+
+
+def _batch_weights(name: str, W: ArrayLike | None, B: int, shape: tuple[int, int]) -> FloatArray:
+    """Initial weights of a batch (:func:`adpkit._validation.batched_weights`; (B, L) also
+    from a (B, L, 1) target, as :func:`adpkit.solvers.hdp._initial` for one learner)."""
+    if W is not None and shape[1] == 1:
+        arr = as_float_array(name, W)
+        if arr.shape in ((shape[0],), (B, shape[0])):
+            W = arr[..., None]
+    return batched_weights(name, W, (B,), shape)
+
+
+def _per_learner(F: FloatArray, W: FloatArray) -> FloatArray:
+    """F (..., B T, L) times learner b's W[b] (L, p) on its block of T rows -> (..., B T, p).
+
+    A stacked matmul, (B, T, L) @ (B, L, p): learner b's product is the one its own call
+    computes (F_b @ W_b)."""
+    B = W.shape[0]
+    lead, BT, L = F.shape[:-2], F.shape[-2], F.shape[-1]
+    out = F.reshape(lead + (B, BT // B, L)) @ W
+    return out.reshape(lead + (BT, W.shape[-1]))
+
+
+def _sqrt_information_update_rows(Rz: FloatArray, row: FloatArray, rhs: FloatArray) -> None:
+    """:func:`adpkit._linalg.sqrt_information_update` for a stack Rz (B, L + 1, L + p) with
+    one row (B, L) and right-hand side (B,) or (B, p) per learner, in place (one stacked QR)."""
+    L = Rz.shape[-2] - 1
+    Rz[:, L, :L] = row
+    Rz[:, L, L:] = rhs.reshape(rhs.shape[0], -1)
+    Rz[:, :L] = np.asarray(np.linalg.qr(Rz, mode="r"))[:, :L]
+    Rz[:, L] = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class _BatchFit:
+    """Per-learner outcome of :func:`_full_rank_rows`: weights (rows of the failed: NaN),
+    whether the full-rank rule held, and the messages of those where it did not."""
+
+    w: FloatArray
+    ok: np.ndarray
+    condition: FloatArray
+    errors: dict[int, str] = field(default_factory=dict)
+
+
+def _full_rank_rows(A: FloatArray, b: FloatArray | None, *, what: str, rtol: float | None,
+                    hint: str) -> _BatchFit:
+    """The full-rank least-squares rule of :mod:`adpkit._linalg` for a stack of B regressors
+    A (B, N, L) (and right-hand sides b (B, N) or (B, N, p)): one stacked SVD of the
+    column-equilibrated A_b; learner b fails (``ok[b]`` False, its message in ``errors``)
+    where :func:`~adpkit._linalg.full_rank_lstsq` would raise InsufficientExcitationError."""
+    from adpkit._linalg import default_rtol
+
+    B, N, L = A.shape
+    errors: dict[int, str] = {}
+    if N < L:
+        msg = f"{what}: {N} samples for {L} unknowns; need at least {L} exciting samples ({hint})"
+        return _BatchFit(np.full((B, L) + (() if b is None else b.shape[2:]), np.nan),
+                         np.zeros(B, bool), np.full(B, np.nan), dict.fromkeys(range(B), msg))
+    finite = np.all(np.isfinite(A), axis=(1, 2))
+    A = np.where(finite[:, None, None], A, 0.0)
+    tol = default_rtol(N, L) if rtol is None else float(rtol)
+    D = np.linalg.norm(A, axis=1)
+    D = np.where(D > 0, D, 1.0)
+    U, s, Vt = np.linalg.svd(A / D[:, None, :], full_matrices=False)
+    rank = np.where(s[:, 0] > 0, np.sum(s > tol * s[:, :1], axis=1), 0)
+    ok = finite & (rank == L)
+    for i in np.flatnonzero(~ok):
+        errors[int(i)] = (
+            f"{what}: the regressor contains NaN or inf ({hint})" if not finite[i] else
+            f"{what}: the regressor has rank {rank[i]} but there are {L} unknowns ({N} "
+            f"samples, singular values below {tol:.2g} x the largest count as zero); {hint}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond = np.where(ok, s[:, 0] / s[:, -1], np.nan)
+        w = np.full((B, L) + (() if b is None else b.shape[2:]), np.nan)
+        if b is not None and ok.any():
+            k = np.flatnonzero(ok)
+            bk = b[k] if b.ndim == 3 else b[k][..., None]
+            c = np.swapaxes(U[k], -1, -2) @ bk
+            wk = np.swapaxes(Vt[k], -1, -2) @ (c / s[k][..., None]) / D[k][..., None]
+            w[k] = wk if b.ndim == 3 else wk[..., 0]
+    return _BatchFit(w, ok, cond, errors)
+
+
+def _batch_verdict(learners: list[Solution], what: str) -> tuple[Status, str]:
+    """The status of a batch (:class:`SolutionBatch`) and its message."""
+    counts: dict[str, int] = {}
+    for s in learners:
+        counts[s.status.name] = counts.get(s.status.name, 0) + 1
+    summary = ", ".join(f"{c} {k}" for k, c in counts.items())
+    failed = [(b, s) for b, s in enumerate(learners)
+              if s.status not in (Status.SUCCESS, Status.MAX_ITER)]
+    late = [(b, s) for b, s in enumerate(learners) if s.status is Status.MAX_ITER]
+    head = f"{what}: {len(learners)} learners: {summary}"
+    if failed:
+        b, s = failed[0]
+        return s.status, f"{head}; first failure, learner {b}: {s.message}"
+    if late:
+        b, s = late[0]
+        return Status.MAX_ITER, f"{head}; learner {b}: {s.message}"
+    return Status.SUCCESS, head
+
+
+def _solution_batch(learners: list[Solution], what: str, stats: dict[str, Any]
+                    ) -> SolutionBatch:
+    status, message = _batch_verdict(learners, what)
+    counts: dict[str, int] = {}
+    for s in learners:
+        counts[s.status.name] = counts.get(s.status.name, 0) + 1
+    stats = {"n_learners": len(learners), "status_counts": counts,
+             "n_iter": np.array([s.n_iter for s in learners]), **stats}
+    return SolutionBatch(learners=tuple(learners), status=status, message=message,
+                         n_iter=max(s.n_iter for s in learners), stats=stats)
+
+
+def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: Basis,
+                      gens: list[np.random.Generator], model: Any, opts: DHPOnlineOptions,
+                      W_A0: ArrayLike | None, x0: ArrayLike | None,
+                      equilibrium: ArrayLike | None) -> SolutionBatch:
+    """:func:`dhp_online` for B independent learners at once (module docstring, "Batches").
+
+    Each learner is the single-learner iteration with its own Generator; the batch steps the
+    plant, evaluates the bases, the Jacobians and the (D1) targets for every active learner in
+    one call each, updates the B square-root information factors by one stacked QR, and
+    solves the B critic and actor least squares by stacked factorizations. A learner leaves
+    the batch when it converges or fails; the others go on.
+    """
+    B, n = len(gens), system.n_states
+    s = float(opts.state_scale)
+    x_e0 = _equilibrium(equilibrium, n)
+    region = np.stack([x_e0 - s, x_e0 + s, x_e0])
+    pb = _prepare(system if model is None else model, cost, critic_basis, actor_basis,
+                  region, equilibrium, opts, "critic_basis")
+    m, mdl, x_e = pb.mdl.m, pb.mdl, pb.x_e
+    Lc, La = critic_basis.n_features, actor_basis.n_features
+    x = _initial_states(x0, B, n)
+    W_A = _batch_weights("W_A0", W_A0, B, (La, m))
+    W_L = np.zeros((B, Lc, n))
+    T = opts.period if opts.period is not None else 4 * Lc
+    hist_L = [[W_L[b].copy()] for b in range(B)]  # per learner, from the initial weights
+    hist_A = [[W_A[b].copy()] for b in range(B)]
+    n_it = np.zeros(B, dtype=int)
+    status, message = [Status.MAX_ITER] * B, [""] * B
+    active, converged = np.ones(B, dtype=bool), np.zeros(B, dtype=bool)
+    nan = np.full(B, np.nan)
+    st: dict[str, FloatArray] = {"critic_condition": nan.copy(), "actor_condition": nan.copy(),
+                                 "final_change": nan.copy(),
+                                 "newton_iterations": np.zeros(B, dtype=int),
+                                 "n_samples": np.zeros(B, dtype=int)}
+
+    def fail(i: int, why: Status, text: str) -> None:
+        status[i], message[i], active[i] = why, text, False
+
+    if x is None:
+        x = pb.x_e + np.stack([g.uniform(-s, s, n) for g in gens])
+    X_last = np.zeros((B, T, n))
+    step = 0
+    for j in range(1, opts.max_iter + 1):
+        if not active.any():
+            break
+        Rz = np.zeros((B, Lc + 1, Lc + n))  # per learner: square-root information [R | R w]
+        rows, targets, X = np.zeros((B, T, Lc)), np.zeros((B, T, n)), np.zeros((B, T, n))
+        for k in range(T):
+            a = np.flatnonzero(active)
+            if not a.size:
+                break
+            xk = x[a]
+            u = _per_learner(actor_basis(xk), W_A[a])
+            x_next = np.asarray(system.step(xk, u), dtype=float)
+            big = np.max(np.abs(x_next), axis=1)
+            bad = ~(np.isfinite(big) & (big <= opts.state_bound))
+            for i, b_ in zip(a[bad], big[bad], strict=True):
+                fail(int(i), Status.DIVERGED,
+                     f"dhp_online: a measured state reached max |x| = {b_:.3g} > state_bound "
+                     f"{opts.state_bound:g} in period {j}")
+            if bad.any():
+                a, xk, u, x_next = a[~bad], xk[~bad], u[~bad], x_next[~bad]
+                if not a.size:
+                    break
+            dU, M = _loop_jacobian(mdl, xk, u, W_A[a], actor_basis.jacobian(xk))
+            tgt = _costate_target(xk, cost, u, dU, M,
+                                  _per_learner(critic_basis(x_next), W_L[a]))  # (D1)
+            c = critic_basis(xk)
+            X[a, k], rows[a, k], targets[a, k] = xk, c, tgt
+            Rz_a = Rz[a]
+            _sqrt_information_update_rows(Rz_a, c, tgt)
+            Rz[a] = Rz_a
+            step += 1
+            if step % opts.reset_every == 0:
+                for i in a:
+                    x[i] = pb.x_e + gens[i].uniform(-s, s, n)
+            else:
+                x[a] = x_next
+        a = np.flatnonzero(active)
+        if not a.size:
+            break
+        st["n_samples"][a] = step
+        fit = _full_rank_rows(rows[a], None, rtol=opts.rank_rtol, hint=_HINT,
+                              what=f"dhp_online period {j}: the costate regressor (D1)")
+        for idx, text in fit.errors.items():
+            fail(int(a[idx]), Status.NOT_EXCITED, text)
+        st["critic_condition"][a] = np.where(fit.ok, fit.condition, st["critic_condition"][a])
+        a = a[fit.ok]
+        if not a.size:
+            continue
+        W_L_new = np.linalg.solve(Rz[a, :Lc, :Lc], Rz[a, :Lc, Lc:])
+        # a learner whose critic already left the bound would only spoil the shared Newton
+        # stop of the actor's roots: it ends here, as its _record_step would end it
+        wild = ~(np.all(np.isfinite(W_L_new), axis=(1, 2))
+                 & (np.max(np.abs(W_L_new), axis=(1, 2)) <= opts.divergence_bound))
+        for ix in np.flatnonzero(wild):
+            fail(int(a[ix]), Status.DIVERGED,
+                 f"dhp_online diverged at iteration {j}: max |W| = "
+                 f"{np.max(np.abs(W_L_new[ix])):.3g} (bound {opts.divergence_bound:g})")
+        a, W_L_new = a[~wild], W_L_new[~wild]
+        if not a.size:
+            continue
+        # actor: least squares on the roots of (D2) under lambda_{j+1} at each period's states
+        Xf = X[a].reshape(-1, n)
+        boxes = [_u_box(opts.u_bounds, X[i], m, cost) for i in a]
+        lo = np.repeat(np.stack([bx[0] for bx in boxes]), T, axis=0)
+        hi = np.repeat(np.stack([bx[1] for bx in boxes]), T, axis=0)
+        Sig = actor_basis(Xf)
+        pbj = _Problem(mdl, Xf, x_e, lo, hi, Sig, actor_basis.jacobian(Xf), {})
+
+        def lam(z: FloatArray, W: FloatArray = W_L_new) -> FloatArray:
+            return _per_learner(critic_basis(z), W)
+
+        U_star, _, newton = _stationarity_roots(pbj, cost, lam, _per_learner(Sig, W_A[a]), opts)
+        st["newton_iterations"][a] += newton
+        afit = _full_rank_rows(Sig.reshape(a.size, T, La), U_star.reshape(a.size, T, m),
+                               rtol=opts.rank_rtol, hint=_HINT,
+                               what=f"dhp_online period {j}: the actor least squares")
+        for idx, text in afit.errors.items():
+            fail(int(a[idx]), Status.NOT_EXCITED, text)
+        st["actor_condition"][a] = np.where(afit.ok, afit.condition, st["actor_condition"][a])
+        a, W_L_new, W_A_new = a[afit.ok], W_L_new[afit.ok], afit.w[afit.ok]
+        # _record_step per learner: the divergence check, the change, the stopping rule
+        big = np.maximum(np.max(np.abs(W_L_new), axis=(1, 2)),
+                         np.max(np.abs(W_A_new), axis=(1, 2)) if W_A_new.size else 0.0)
+        wild = ~(np.all(np.isfinite(W_A_new), axis=(1, 2)) & (big <= opts.divergence_bound))
+        for ix in np.flatnonzero(wild):
+            fail(int(a[ix]), Status.DIVERGED,
+                 f"dhp_online diverged at iteration {j}: max |W| = {big[ix]:.3g} (bound "
+                 f"{opts.divergence_bound:g})")
+        a, W_L_new, W_A_new = a[~wild], W_L_new[~wild], W_A_new[~wild]
+        change = np.max(np.abs(W_L_new - W_L[a]), axis=(1, 2))
+        st["final_change"][a] = change
+        W_L[a], W_A[a], X_last[a] = W_L_new, W_A_new, X[a]
+        n_it[a] = j
+        for i in a:
+            hist_L[i].append(W_L[i].copy())
+            hist_A[i].append(W_A[i].copy())
+        done = change <= opts.tol * np.maximum(1.0, np.max(np.abs(W_L_new), axis=(1, 2)))
+        converged[a[done]] = True
+        active[a[done]] = False
+    return _dhp_batch_result(pb, opts, critic_basis, actor_basis, cost, T, W_L, W_A, X_last,
+                             n_it, status, message, converged, st, hist_L, hist_A)
+
+
+def _dhp_batch_result(pb: _Problem, opts: DHPOnlineOptions, critic: Basis, actor: Basis,
+                      cost: Any, T: int, W_L: FloatArray, W_A: FloatArray, X_last: FloatArray,
+                      n_it: np.ndarray, status: list[Status], message: list[str],
+                      converged: np.ndarray, st: dict[str, FloatArray],
+                      hist_L: list[list[FloatArray]], hist_A: list[list[FloatArray]]
+                      ) -> SolutionBatch:
+    """The checks of :func:`_costate_checks` for the converged (and MAX_ITER) learners of a
+    batch, stacked, and the per-learner :class:`DHPSolution` objects."""
+    B, n = W_L.shape[0], pb.x_e.shape[0]
+    mdl, x_e = pb.mdl, pb.x_e
+    C = np.flatnonzero(converged | np.array([s is Status.MAX_ITER for s in status]))
+    checks: dict[int, tuple[float, float, float, FloatArray]] = {}
+    if C.size:
+        Xf = X_last[C].reshape(-1, n)
+        U = _per_learner(actor(Xf), W_A[C])
+        Xn = mdl.F(Xf, U)
+        dU, M = _loop_jacobian(mdl, Xf, U, np.repeat(W_A[C], T, axis=0), actor.jacobian(Xf))
+        target = _costate_target(Xf, cost, U, dU, M, _per_learner(critic(Xn), W_L[C]))
+        res = np.max(np.abs(_per_learner(critic(Xf), W_L[C]) - target).reshape(C.size, -1),
+                     axis=1)
+        E_c = linear_map(critic)
+        d = (Xf - x_e).reshape(C.size, T, n)
+        if E_c is not None:
+            Lam = np.swapaxes(W_L[C], 1, 2) @ E_c
+            P = 0.25 * (Lam + np.swapaxes(Lam, 1, 2))
+            V = np.einsum("bti,bij,btj->bt", d, P, d)
+        else:
+            V = _line_integral(lambda z: _per_learner(critic(z), W_L[C]), Xf,
+                               x_e).reshape(C.size, T)
+        xe = np.tile(x_e, (C.size, 1))
+        _, Me = _loop_jacobian(mdl, xe, _per_learner(actor(xe), W_A[C]), W_A[C],
+                               actor.jacobian(xe))
+        rho = np.max(np.abs(np.linalg.eigvals(Me)), axis=-1)  # spectral radii
+        for c, bc in enumerate(C):
+            checks[int(bc)] = (float(res[c]), float(np.min(V[c])), float(rho[c]), V[c])
+    base = {k: v for k, v in pb.stats.items() if not isinstance(v, np.ndarray)}
+    learners: list[Solution] = []
+    for b in range(B):
+        stats = {**base, **{k: (v[b].item()) for k, v in st.items()}}
+        stat, text = status[b], message[b]
+        if b in checks:
+            stats["costate_residual"], stats["min_value"], stats["spectral_radius"], V_b = \
+                checks[b]
+            if converged[b]:
+                stat, text = _verdict("dhp_online", int(n_it[b]), stats, V_b, "costate_residual")
+            else:
+                text = (f"dhp_online not converged after {opts.max_iter} periods: max |dW_L| = "
+                        f"{stats['final_change']:.3g} > tol {opts.tol:g} (relative)")
+        k = int(n_it[b])
+        W_Lb, W_Ab = W_L[b].copy(), W_A[b].copy()
+        P_b, K_b = _lqr_parts(_costate_P(critic, W_Lb), W_Ab, actor)
+        learners.append(DHPSolution(
+            W_L=W_Lb, W_A=W_Ab, W_L_history=np.array(hist_L[b]),
+            W_A_history=np.array(hist_A[b]), critic_basis=critic,
+            actor_basis=actor, equilibrium=x_e, options=opts, P=P_b, K=K_b, status=stat,
+            message=text, n_iter=k, stats=stats))
+    batch_stats: dict[str, Any] = {}
+    _record_calls(mdl, batch_stats)
+    return _solution_batch(learners, "dhp_online", batch_stats)
