@@ -102,6 +102,7 @@ from adpkit.solvers.dhp import (
     _full_rank_rows,
     _generators,
     _initial_states,
+    _LearnerStops,
     _per_learner,
     _solution_batch,
     _sqrt_information_update_rows,
@@ -218,7 +219,8 @@ def _q(basis: Basis, w: FloatArray, x: FloatArray, u: FloatArray) -> FloatArray:
 
 
 def _argmin_q(basis: Basis, w: FloatArray, X: FloatArray, U0: FloatArray, lo: FloatArray,
-              hi: FloatArray, opts: ADHDPOptions, R_min: float) -> tuple[FloatArray, int]:
+              hi: FloatArray, opts: ADHDPOptions, R_min: float,
+              stops: _LearnerStops | None = None) -> tuple[FloatArray, int]:
     """Batched argmin_{lo <= u <= hi} Q_w(x, u) (module docstring); (minimizers, Newton its).
 
     HDP's pointwise Newton (:func:`adpkit.solvers.hdp._box_newton`) on dQ/du with the merit
@@ -227,7 +229,8 @@ def _argmin_q(basis: Basis, w: FloatArray, X: FloatArray, U0: FloatArray, lo: Fl
 
     A batch of learners passes one critic and one box per point: w (N, L), lo and hi (N, m);
     the m = 1 grid seed is then taken here, over each point's own box, with the rule of
-    :func:`~adpkit.solvers.hdp._box_newton` (the best grid point where it beats U0).
+    :func:`~adpkit.solvers.hdp._box_newton` (the best grid point where it beats U0), and
+    ``stops`` stops each learner by its own rule (:class:`~adpkit.solvers.dhp._LearnerStops`).
     """
     n = X.shape[1]
     rows = w.ndim == 2
@@ -256,10 +259,12 @@ def _argmin_q(basis: Basis, w: FloatArray, X: FloatArray, U0: FloatArray, lo: Fl
             U0[better, 0] = grid[pick, best][better]
         n_grid = 0
     U, _, _, done = _box_newton(
-        U0, lo, hi, lambda U: (J(U), None), grad, linearize, R_min=R_min,
+        U0, lo, hi, lambda U: (J(U), None), grad,
+        linearize if stops is None else stops.wrap(linearize), R_min=R_min,
         newton_iter=opts.newton_iter, n_grid=n_grid,
         grid_merit=lambda grid: basis(_z(X[:, None, :], grid[None, :, None])) @ w,
-        stop_size=lambda g, Ju: float(np.max(np.abs(g))))
+        stop_size=(lambda g, Ju: float(np.max(np.abs(g)))) if stops is None
+        else stops.stop_size)
     return U, done
 
 
@@ -810,8 +815,9 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
         hi = np.repeat(np.stack([bx[1] for bx in boxes]), 2 * T, axis=0)
         Sf = states.reshape(-1, n)
         Sig = actor(Sf)
-        U_star, its = _argmin_q(critic, np.repeat(w_new, 2 * T, axis=0), Sf,
-                                _per_learner(Sig, W_A[a]), lo, hi, opts, R_min)
+        stops = _LearnerStops(a.size, lambda g, Ju: np.max(np.abs(g), axis=1))
+        U_star, _ = _argmin_q(critic, np.repeat(w_new, 2 * T, axis=0), Sf,
+                              _per_learner(Sig, W_A[a]), lo, hi, opts, R_min, stops)
         afit = _full_rank_rows(Sig.reshape(a.size, 2 * T, La),
                                U_star.reshape(a.size, 2 * T, m), rtol=opts.rank_rtol,
                                what="adhdp actor least squares (dQ/du = 0)",
@@ -820,7 +826,7 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
             afit.ok[:, None, None], afit.w, 0.0)) - U_star).reshape(a.size, -1), axis=1)
         for c, i in enumerate(a):
             r = runs[i]
-            r.stats["newton_iterations"] += its
+            r.stats["newton_iterations"] += int(stops.iterations[c])
             if not afit.ok[c]:
                 fail(int(i), Status.NOT_EXCITED, afit.errors[c])
                 continue

@@ -400,13 +400,60 @@ def _costate_target(X: FloatArray, cost: Any, U: FloatArray, dU: FloatArray, M: 
                       + np.einsum("nji,nj->ni", M, lam_next), dtype=float)
 
 
+class _LearnerStops:
+    """The stopping rules of :func:`~adpkit.solvers.hdp._box_newton` per learner, for the
+    points of B learners solved in one call (B contiguous blocks of T rows).
+
+    ``_box_newton`` stops all its points together: on max size <= 1e-10 of its start, or when
+    no point moves by more than ``move_tol (1 + max |u|)``. For a batch these maxima would
+    couple the learners, so each learner's own rule is checked here at the start of every
+    iteration (its size from ``size_rows``, its move since the last iteration), and a learner
+    that has stopped is frozen: its residual is set to zero, so its Newton step is zero and
+    its points stay. ``stop_size`` is 0 once every learner has stopped (then the shared loop
+    ends). ``iterations`` (B,) counts each learner's Newton iterations.
+    """
+
+    def __init__(self, B: int, size_rows: Callable[[FloatArray, FloatArray], FloatArray],
+                 move_tol: float = 1e-13) -> None:
+        self.B, self.size_rows, self.move_tol = B, size_rows, move_tol
+        self.iterations = np.zeros(B, dtype=int)
+        self.frozen = np.zeros(B, dtype=bool)
+        self.size0: FloatArray | None = None
+        self.U_prev: FloatArray | None = None
+
+    def wrap(self, linearize: Callable[[FloatArray, FloatArray, Any], tuple[FloatArray, Any]]
+             ) -> Callable[[FloatArray, FloatArray, Any], tuple[FloatArray, Any]]:
+        def wrapped(U: FloatArray, f: FloatArray, carry: Any) -> tuple[FloatArray, Any]:
+            g, slack = linearize(U, f, carry)
+            B = self.B
+            size = np.max(self.size_rows(g, f).reshape(B, -1), axis=1)
+            if self.size0 is None or self.U_prev is None:
+                self.size0 = size
+            else:
+                Ub = U.reshape(B, -1)
+                moved = np.max(np.abs(Ub - self.U_prev.reshape(B, -1)), axis=1)
+                self.frozen |= moved <= self.move_tol * (1.0 + np.max(np.abs(Ub), axis=1))
+                self.frozen |= size <= 1e-10 * self.size0
+            self.U_prev = U.copy()
+            self.iterations += ~self.frozen
+            g = np.where(np.repeat(self.frozen, U.shape[0] // B)[:, None], 0.0, g)
+            return g, slack
+        return wrapped
+
+    def stop_size(self, g: FloatArray, f: FloatArray) -> float:
+        return 0.0 if self.frozen.all() else 1.0
+
+
 def _stationarity_roots(pb: _Problem, cost: Any, lam: Callable[[FloatArray], FloatArray],
-                        U0: FloatArray, opts: DHPOptions) -> tuple[FloatArray, FloatArray, int]:
+                        U0: FloatArray, opts: DHPOptions, stops: _LearnerStops | None = None
+                        ) -> tuple[FloatArray, FloatArray, int]:
     """Batched roots of (D2) h(u) = dW/du + G(x, u)^T lambda(F(x, u)) in the box (docstring).
 
     HDP's pointwise Newton (:func:`adpkit.solvers.hdp._box_newton`) on the residual h from
     ``U0``, with the merit |h| (a step is accepted only where it does not increase |h|) and
     the stop at max |h| <= 1e-10 of its start. Returns (roots, |h| at them, Newton iterations).
+    ``stops``: the points of a batch of learners, each stopped by its own rule
+    (:class:`_LearnerStops`; its ``iterations`` then count per learner).
     """
     X, mdl, lo, hi = pb.X, pb.mdl, pb.lo, pb.hi
 
@@ -423,8 +470,9 @@ def _stationarity_roots(pb: _Problem, cost: Any, lam: Callable[[FloatArray], Flo
         return (h(U) if hU is None else hU), None  # merit's h, when the Newton loop passes it
 
     U, nrm, _, done = _box_newton(
-        U0, lo, hi, merit, h, linearize, R_min=float(np.linalg.eigvalsh(cost.R)[0]),
-        newton_iter=opts.newton_iter, stop_size=lambda g, nrm: float(np.max(nrm)))
+        U0, lo, hi, merit, h, linearize if stops is None else stops.wrap(linearize),
+        R_min=float(np.linalg.eigvalsh(cost.R)[0]), newton_iter=opts.newton_iter,
+        stop_size=(lambda g, nrm: float(np.max(nrm))) if stops is None else stops.stop_size)
     # at a box bound the root may lie outside: |h| is then the bound's, not a failure
     inside = np.all((U > lo) & (U < hi), axis=1)
     return U, np.where(inside, nrm, 0.0), done
@@ -1340,8 +1388,10 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
         def lam(z: FloatArray, W: FloatArray = W_L_new) -> FloatArray:
             return _per_learner(critic_basis(z), W)
 
-        U_star, _, newton = _stationarity_roots(pbj, cost, lam, _per_learner(Sig, W_A[a]), opts)
-        st["newton_iterations"][a] += newton
+        stops = _LearnerStops(a.size, lambda g, nrm: nrm)
+        U_star, _, _ = _stationarity_roots(pbj, cost, lam, _per_learner(Sig, W_A[a]), opts,
+                                           stops)
+        st["newton_iterations"][a] += stops.iterations
         afit = _full_rank_rows(Sig.reshape(a.size, T, La), U_star.reshape(a.size, T, m),
                                rtol=opts.rank_rtol, hint=_HINT,
                                what=f"dhp_online period {j}: the actor least squares")
