@@ -47,6 +47,15 @@ Two forms:
   policy iteration, so the initial actor must stabilize the plant: the closed loop of the first
   period (the linear model [A B] fit to its data, and the actor's Jacobian at x_e) is checked
   first and a spectral radius >= 1 raises :class:`~adpkit.errors.NotStabilizingError`.
+  Batches (chosen): with ``rng`` a sequence of B Generators or seeds, B independent online
+  learners in one call (:class:`~adpkit.solvers.dhp.SolutionBatch`; learner b is the single
+  call with ``rng[b]``, its probing and resets drawn in the same order): per sample one plant
+  step on x (B, n), the bases with per-learner weights, and the B square-root information
+  updates as one stacked QR; per period the B full-rank checks by one stacked SVD, the B
+  triangular solves, the B actors' minimizations of Q in one pointwise Newton solve (each
+  learner's box and grid seed, each stopped by its own rule) and their fits by one stacked
+  SVD. Per learner, once: the initial actor's closed-loop check and the final closed-loop
+  estimate. A learner that converges or fails leaves the batch with its own status.
 
 LQR form (derived): for x' = A x + B u, a quadratic critic (``QuadraticBasis(n + m)``,
 Q = z^T H z) and a linear actor (u = -K x), the batch form is the Q-function Riccati value

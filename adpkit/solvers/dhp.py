@@ -77,7 +77,23 @@ refitted to the roots of (D2) at the period's states (value iteration per period
 initial policy needed). On a nonlinear plant each period's fresh data move the weights at the
 level of the fit's error, so the relative tolerance is met only for exactly representable
 problems (LQR); cap ``max_iter`` there. Not built (left): a per-sample gradient critic update
-(Prokhorov & Wunsch's form) and batches of independent online learners.
+(Prokhorov & Wunsch's form).
+
+Batches (chosen; :func:`dhp_online` with ``rng`` a sequence of B Generators or seeds, and
+:func:`adpkit.adhdp` online the same way): B independent learners in one call, learner b the
+single-learner iteration with ``rng[b]`` (its draws in the same order, its own ``x0`` and
+``W_A0`` when given per learner), returned as a :class:`SolutionBatch` of B solutions. Each
+sample is one call over the B active learners: the plant's ``step`` on x (B, n), the bases,
+the Jacobians and the (D1) targets with per-learner weights (stacked matmuls
+(B, 1, L) @ (B, L, p)), and the B square-root information updates as one stacked QR
+(B, L_c + 1, L_c + n). Each period: the full-rank rule of :mod:`adpkit._linalg` on the B
+regressors by one stacked SVD, the B triangular solves, and the roots of (D2) for all the
+learners' states in one pointwise Newton solve (each learner's box, and each learner stopped
+by its own rule, :class:`_LearnerStops`), the B actor fits by one stacked SVD. A learner that
+converges or fails (DIVERGED, NOT_EXCITED, ...) leaves the batch with its own status; the
+others go on. The batch's status is SUCCESS when every learner's is (else the first failed
+learner's). Learner b agrees with its own call to rounding (the BLAS of a (B, n) block and of
+one row differ in the last bit; a batch of one is the single call bit for bit).
 
 Shapes: training states (N, n); sigma_c (N, L_c); W_L (L_c, n); phi (N, L); sigma (N, L_A);
 W_A (L_A, m).
