@@ -76,8 +76,24 @@ least-squares update; every ``period`` samples the critic becomes lambda_{j+1} a
 refitted to the roots of (D2) at the period's states (value iteration per period; no admissible
 initial policy needed). On a nonlinear plant each period's fresh data move the weights at the
 level of the fit's error, so the relative tolerance is met only for exactly representable
-problems (LQR); cap ``max_iter`` there. Not built (left): a per-sample gradient critic update
-(Prokhorov & Wunsch's form).
+problems (LQR); cap ``max_iter`` there.
+
+Per-sample gradient critic (``critic_update="gradient"``; Prokhorov & Wunsch 1997, sec. III-B:
+the critic is adapted by gradient descent on E_k = 1/2 |lambda(x_k) - lambda*_k|^2, lambda*_k
+the target (D1)): instead of the period's least squares, each sample takes one step
+
+    W_L <- W_L + eta / (1 + |sigma_k|^2) sigma_k (lambda*_k - W_L^T sigma_k)^T,             (D3)
+
+sigma_k = sigma_c(x_k), from W_L = lambda_j at the start of the period. Chosen: the step is
+normalized by 1 + |sigma_k|^2 (normalized LMS: eta in (0, 2) independent of the state scale;
+the paper's rate is unnormalized), and the targets keep lambda_j of the period (value
+iteration with an inexact fit, as the RLS form) rather than the critic being adapted: with the
+critic's own current output in the target the per-sample iteration diverged on an open-loop
+unstable random plant (``random_problem(0)`` of tests/solvers/test_online_batches.py: at
+eta = 0.5 and 1, and at eta = 0.05 to 0.2 with 60-sample periods), while the frozen target
+converged on all six plants tried (eta = 0.5, 1, 1.5). The period's full-rank check still applies
+(the data must excite every feature); the fixed point is the LQR form's DARE as before, with
+more periods (about 110 at eta = 1 on the 3-state test plants, against 25 with RLS).
 
 Batches (chosen; :func:`dhp_online` with ``rng`` a sequence of B Generators or seeds, and
 :func:`adpkit.adhdp` online the same way): B independent learners in one call, learner b the
@@ -103,7 +119,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any, overload
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -864,12 +880,18 @@ class DHPOnlineOptions(DHPOptions):
         :func:`adpkit.actor_critic`; chosen), uniform in [-state_scale, state_scale]^n.
     state_scale : scale of the (re)set states (> 0).
     state_bound : a measured state beyond this (or NaN) ends the run with DIVERGED.
+    critic_update : ``"rls"`` (default: the period's least squares by square-root information
+        updates) or ``"gradient"`` (Prokhorov & Wunsch's per-sample gradient step on the
+        costate error, (D3) of the module docstring); both with the targets (D1) of lambda_j.
+    critic_lr : the normalized step eta in (0, 2) of ``"gradient"`` (default 1, chosen).
     """
 
     period: int | None = option(None, ge=1)
     reset_every: int = option(10, ge=1)
     state_scale: float = option(1.0, gt=0)
     state_bound: float = option(1e6, gt=0)
+    critic_update: Literal["rls", "gradient"] = "rls"
+    critic_lr: float = option(1.0, gt=0, lt=2)
 
 
 @overload
@@ -908,8 +930,9 @@ def dhp_online(
     The plant is stepped one sample at a time under the current actor, u_k = u_j(x_k) (no
     probing: the costate critic lambda(x) needs excitation in x only, which the random state
     resets give); each sample adds one row sigma_c(x_k) -> (D1)_k to a square-root information
-    (QR) least-squares update, (D1)_k using the *measured* x_{k+1} and the model's Jacobians
-    dF/dx, dF/du at (x_k, u_k). After ``period`` samples the critic is lambda_{j+1}, and the
+    (QR) least-squares update (or, with ``critic_update="gradient"``, one normalized gradient
+    step (D3)), (D1)_k using the *measured* x_{k+1} and the model's Jacobians dF/dx, dF/du at
+    (x_k, u_k). After ``period`` samples the critic is lambda_{j+1}, and the
     actor is refitted to the roots of (D2) at the period's states (which evaluate the model's
     F). Value iteration from lambda_0 = 0 per period, so no admissible initial policy is needed.
 
@@ -983,8 +1006,10 @@ def dhp_online(
     x = pb.x_e + gen.uniform(-s, s, n) if x_first is None else x_first
     step = 0
     X = np.empty((T, n))
+    gradient = opts.critic_update == "gradient"
     try:
         for j in range(1, opts.max_iter + 1):
+            W_g = W_L.copy()  # "gradient": the critic adapted sample by sample, (D3)
             Rz = np.zeros((Lc + 1, Lc + n))  # square-root information [R | R w] of the period
             rows, targets = np.empty((T, Lc)), np.empty((T, n))
             for k in range(T):
@@ -999,7 +1024,11 @@ def dhp_online(
                 dU, M = _loop_jacobian(mdl, xk, u, W_A, actor_basis.jacobian(xk))
                 tgt = _costate_target(xk, cost, u, dU, M, critic_basis(x_next) @ W_L)  # (D1)
                 X[k], rows[k], targets[k] = x, critic_basis(xk)[0], tgt[0]
-                sqrt_information_update(Rz, rows[k], targets[k])
+                if gradient:  # (D3)
+                    c = rows[k]
+                    W_g += (opts.critic_lr / (1.0 + c @ c)) * np.outer(c, targets[k] - c @ W_g)
+                else:
+                    sqrt_information_update(Rz, rows[k], targets[k])
                 step += 1
                 x = pb.x_e + gen.uniform(-s, s, n) if step % opts.reset_every == 0 \
                     else x_next[0]
@@ -1007,7 +1036,8 @@ def dhp_online(
             fit = full_rank_lstsq(rows, targets, rtol=opts.rank_rtol, hint=_HINT,
                                   what=f"dhp_online period {j}: the costate regressor (D1)")
             stats["critic_condition"] = fit.condition
-            W_L_new = np.asarray(np.linalg.solve(Rz[:Lc, :Lc], Rz[:Lc, Lc:]), dtype=float)
+            W_L_new = W_g if gradient else np.asarray(
+                np.linalg.solve(Rz[:Lc, :Lc], Rz[:Lc, Lc:]), dtype=float)
             # actor: least squares on the roots of (D2) under lambda_{j+1} at the period's states
             pb.X, pb.Sig, pb.dSig = X.copy(), actor_basis(X), actor_basis.jacobian(X)
             pb.lo, pb.hi = _u_box(opts.u_bounds, X, m, cost)
@@ -1333,10 +1363,12 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
         x = pb.x_e + np.stack([g.uniform(-s, s, n) for g in gens])
     X_last = np.zeros((B, T, n))
     step = 0
+    gradient = opts.critic_update == "gradient"
     for j in range(1, opts.max_iter + 1):
         if not active.any():
             break
         Rz = np.zeros((B, Lc + 1, Lc + n))  # per learner: square-root information [R | R w]
+        W_g = W_L.copy()  # "gradient": the critics adapted sample by sample, (D3)
         rows, targets, X = np.zeros((B, T, Lc)), np.zeros((B, T, n)), np.zeros((B, T, n))
         for k in range(T):
             a = np.flatnonzero(active)
@@ -1360,9 +1392,14 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
                                   _per_learner(critic_basis(x_next), W_L[a]))  # (D1)
             c = critic_basis(xk)
             X[a, k], rows[a, k], targets[a, k] = xk, c, tgt
-            Rz_a = Rz[a]
-            _sqrt_information_update_rows(Rz_a, c, tgt)
-            Rz[a] = Rz_a
+            if gradient:  # (D3), per learner
+                e = tgt - _per_learner(c, W_g[a])
+                W_g[a] += (opts.critic_lr / (1.0 + np.einsum("bl,bl->b", c, c)))[:, None, None] \
+                    * c[:, :, None] * e[:, None, :]
+            else:
+                Rz_a = Rz[a]
+                _sqrt_information_update_rows(Rz_a, c, tgt)
+                Rz[a] = Rz_a
             step += 1
             if step % opts.reset_every == 0:
                 for i in a:
@@ -1381,7 +1418,7 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
         a = a[fit.ok]
         if not a.size:
             continue
-        W_L_new = np.linalg.solve(Rz[a, :Lc, :Lc], Rz[a, :Lc, Lc:])
+        W_L_new = W_g[a] if gradient else np.linalg.solve(Rz[a, :Lc, :Lc], Rz[a, :Lc, Lc:])
         # a learner whose critic already left the bound would only spoil the shared Newton
         # stop of the actor's roots: it ends here, as its _record_step would end it
         wild = ~(np.all(np.isfinite(W_L_new), axis=(1, 2))

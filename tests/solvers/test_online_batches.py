@@ -12,7 +12,12 @@ import adpkit
 from adpkit import Status
 from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
-from adpkit.errors import DivergenceError, InvalidParameterError, ShapeError
+from adpkit.errors import (
+    DivergenceError,
+    InvalidParameterError,
+    ShapeError,
+    UnknownOptionError,
+)
 from adpkit.solvers.adhdp import adhdp
 from adpkit.solvers.dhp import SolutionBatch, dhp_online
 
@@ -205,3 +210,27 @@ def test_batch_input_errors():
     batch = adhdp(system, cost, crit, lin, rng=[0, 1], **online)
     with pytest.raises(ShapeError, match=r"\(\.\.\., 2, n\)"):
         batch.policy(np.zeros(2))
+
+
+def test_dhp_online_gradient_critic_reaches_the_dare():
+    """Prokhorov & Wunsch's per-sample gradient critic (critic_update="gradient", (D3)) on two
+    random plants, 8 seeds each in a batch: pass rate 8 of 8 within 1e-6 of the DARE; learner
+    b of the batch is its single call; an unknown update or a step outside (0, 2) raises."""
+    for plant in (0, 21):
+        system, cost, P, K, _ = random_problem(plant)
+        lin = PolynomialBasis(3, (1,))
+        seeds = list(range(8))
+        batch = dhp_online(system, cost, lin, lin, rng=seeds, critic_update="gradient",
+                           throw=False)
+        ok = [s.status is Status.SUCCESS and rel(s.P, P) < DARE_TOL and rel(s.K, K) < DARE_TOL
+              for s in batch]
+        assert sum(ok) == 8, [(s.status.name, rel(s.P, P)) for s in batch]
+        single = dhp_online(system, cost, lin, lin, rng=seeds[5], critic_update="gradient")
+        assert_same_learner(batch[5], single, DHP_WEIGHTS)
+        # the per-sample critic is not the period's least squares: other iterates, same limit
+        rls = dhp_online(system, cost, lin, lin, rng=seeds[5])
+        assert rls.n_iter != single.n_iter
+    with pytest.raises(UnknownOptionError, match="critic_update"):
+        dhp_online(system, cost, lin, lin, rng=0, critic_update="lms")
+    with pytest.raises(InvalidParameterError, match="critic_lr"):
+        dhp_online(system, cost, lin, lin, rng=0, critic_update="gradient", critic_lr=2.0)
