@@ -4,12 +4,14 @@ call with rng[b] (the independent answer: the unbatched path), the LQR forms aga
 DARE on random stabilizable plants written here, one diverging learner among good ones, and
 the error paths."""
 
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
 import adpkit
-from adpkit import Status
+from adpkit import DiscreteTimeSystem, Status
 from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.errors import (
@@ -234,3 +236,40 @@ def test_dhp_online_gradient_critic_reaches_the_dare():
         dhp_online(system, cost, lin, lin, rng=0, critic_update="lms")
     with pytest.raises(InvalidParameterError, match="critic_lr"):
         dhp_online(system, cost, lin, lin, rng=0, critic_update="gradient", critic_lr=2.0)
+
+
+@dataclass(frozen=True)
+class DampedPendulum(DiscreteTimeSystem):
+    """x+ = [x1 + h x2, x2 + h (-sin x1 - 0.2 x2 + u)], h = 0.1: a nonlinear plant, stable at
+    0 (linearization eigenvalues of modulus sqrt(0.99))."""
+
+    n_states: int = 2
+    n_inputs: int = 1
+
+    def f(self, x):
+        x = np.asarray(x, dtype=float)
+        return np.stack([x[..., 0] + 0.1 * x[..., 1],
+                         x[..., 1] - 0.1 * np.sin(x[..., 0]) - 0.02 * x[..., 1]], axis=-1)
+
+    def g(self, x):
+        return np.broadcast_to(np.array([[0.0], [0.1]]), np.shape(x)[:-1] + (2, 1))
+
+
+def test_batches_on_a_nonlinear_plant_are_the_single_calls():
+    """Non-polynomial dynamics and critics whose actor roots need several Newton steps: every
+    learner of a batch (capped at a few periods: MAX_ITER) is its single call to ROOT_TOL;
+    x0 per learner for ADHDP."""
+    system, cost = DampedPendulum(), QuadraticCost(np.eye(2), 1.0)
+    odd = PolynomialBasis.odd(2, 3)
+    seeds = [4, 5, 6]
+    d = dhp_online(system, cost, odd, odd, rng=seeds, max_iter=4, throw=False)
+    crit = PolynomialBasis(3, (2, 4))
+    x0 = np.array([[0.3, -0.2], [-0.5, 0.1], [0.0, 0.8]])
+    q = adhdp(system, cost, crit, odd, mode="online", rng=seeds, x0=x0, max_iter=3,
+              throw=False)
+    for b, seed in enumerate(seeds):
+        assert_same_learner(d[b], dhp_online(system, cost, odd, odd, rng=seed, max_iter=4,
+                                             throw=False), DHP_WEIGHTS, tol=ROOT_TOL)
+        assert_same_learner(q[b], adhdp(system, cost, crit, odd, mode="online", rng=seed,
+                                        x0=x0[b], max_iter=3, throw=False),
+                            ADHDP_WEIGHTS, tol=ROOT_TOL)
