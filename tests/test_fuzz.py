@@ -689,6 +689,17 @@ def test_solver_and_learner_findings(run: Callable[[], Any], names: str) -> None
 REG_CRITIC, REG_ACTOR = QuadraticBasis(2), PolynomialBasis(2, (1,))
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _compiled_paths() -> None:
+    """numba's first compilation (a minute on a cold cache) is not a hang: the compiled paths
+    the fuzzed calls reach (the regulator's kernel, the identifier's LMS loop) are compiled or
+    loaded here, before any watchdog runs."""
+    reg = adpkit.OnlineRegulator(DT_LIN, COST, REG_CRITIC, REG_ACTOR)
+    reg.run(np.array([0.5, -0.5]), 20, 0, throw=False)
+    ident = adpkit.NNIdentifier(PolynomialBasis(3, (1, 2)), 2, 1)
+    ident.fit(np.ones((6, 2)), np.ones((6, 1)), np.ones((6, 2)), throw=False)
+
+
 @FEW
 @given(arg_sets({"x0": np.array([0.5, -0.5]), "n_steps": 20, "rng": 0},
                 {"x0": maybe_bad(np.array([0.5, -0.5]), (2,)), "n_steps": bad_scalars(),

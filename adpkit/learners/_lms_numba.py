@@ -4,15 +4,16 @@ compiled with numba (``cache=True``; plain Python without numba).
 The step is :func:`adpkit.learners.identifier.lms_step` itself, compiled here (one source of
 the laws (5)-(9)); the loop around it does what the numpy backend's loop does: the episode
 resets, the records and the Lyapunov quantity (10). numba's cache does not see changes of
-``lms_step`` in identifier.py: after editing it, touch this module so that the loop is compiled
-again.
+``lms_step`` in identifier.py, so this module's cache is dropped when that file changes
+(:func:`adpkit._numba.drop_stale_cache`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from adpkit.learners._sliding_ls import njit
+from adpkit._numba import drop_stale_cache, njit
+from adpkit.learners import identifier
 from adpkit.learners.identifier import lms_step as _lms_step
 
 lms_step = njit()(_lms_step)
@@ -51,3 +52,7 @@ def lms_fit(S, Xn, W, lam, xt, keep, keep_wrap, E, alpha_s, beta_s, C_s, bound, 
                 lyap[i + 1] = v
             done = i + 1
     return done, W, lam, xt, 0.0
+
+
+if hasattr(lms_fit, "py_func"):  # compiled: lms_step comes from identifier.py
+    drop_stale_cache(lms_fit, identifier.__file__)

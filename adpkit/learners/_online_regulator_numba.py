@@ -24,19 +24,12 @@ used, and without numba the functions stay plain Python and :func:`kernel` is No
 
 from __future__ import annotations
 
-import hashlib
-from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from adpkit._numba import drop_stale_cache, njit, numba, prange
 from adpkit.learners import _sliding_ls as sliding
-
-try:
-    import numba
-except ImportError:  # the optional extra 'fast' (or 'test') is not installed
-    numba = None  # type: ignore[assignment]
 
 if numba is not None and getattr(numba.config, "THREADING_LAYER", "") == "default":
     # the compiled learners also run before process pools fork (sweeps, pass-rate seeds), and
@@ -46,14 +39,9 @@ if numba is not None and getattr(numba.config, "THREADING_LAYER", "") == "defaul
     numba.config.THREADING_LAYER = "forksafe"  # type: ignore[attr-defined]
 
 
-def _njit(**flags: Any) -> Callable[[Callable[..., Any]], Any]:
-    if numba is None:
-        return lambda fun: fun
+def _njit(**flags: Any) -> Any:
     # IEEE division (error_model="numpy"): a frozen lane keeps running on what it holds
-    return numba.njit(cache=True, fastmath=False, error_model="numpy", **flags)  # type: ignore[no-any-return]
-
-
-prange = range if numba is None else numba.prange
+    return njit(error_model="numpy", **flags)
 
 
 #: learners per vectorized block of the kernel (the lanes: the last axis of every block array)
@@ -390,33 +378,7 @@ def run_kernel(A, Bm, Q, R, M, Ephi, Esig, x0, Wc0, WA0, noise, resets, reset_ev
                     Us[kk, b] = np.nan
 
 
-def _drop_stale_cache(dispatcher: Any) -> None:
-    """Remove this module's numba cache when :mod:`adpkit.learners._sliding_ls` changed.
-
-    numba keys a cache entry on the content of the function's own source file only, so the
-    kernel's entry would outlive an edit (or an upgrade) of the critic functions it compiles
-    in from ``_sliding_ls.py``. A stamp beside the cache holds the hash of that file the cache
-    was built with; on a mismatch this module's entries are deleted (the kernel is compiled
-    afresh at its first call) and the stamp is renewed. Best effort: a cache that cannot be
-    read or written is left to numba.
-    """
-    cache = getattr(dispatcher, "_cache", None)
-    folder = getattr(cache, "_cache_path", None)
-    if folder is None:
-        return
-    digest = hashlib.sha256(Path(sliding.__file__).read_bytes()).hexdigest()
-    stamp = Path(folder) / f"{__name__.rsplit('.', 1)[-1]}.deps"
-    try:
-        if stamp.is_file() and stamp.read_text() == digest:
-            return
-        for entry in Path(folder).glob(f"{stamp.stem}.*.nb[ic]"):
-            entry.unlink(missing_ok=True)
-        stamp.write_text(digest)
-    except OSError:
-        pass
-
-
 #: the compiled kernel, or None without numba
 kernel = None if numba is None else run_kernel
-if kernel is not None:
-    _drop_stale_cache(kernel)
+if kernel is not None:  # the kernel compiles in the critic functions of _sliding_ls.py
+    drop_stale_cache(kernel, sliding.__file__)

@@ -37,12 +37,20 @@ the updates). Exact fallback, the truncated-SVD pseudo-inverse of the "lstsq" so
 (:func:`pinv_solve`, the minimum-norm least-squares solution for a rank-deficient window): when
 a fresh factor still breaks down, and in the L-space form when a moving feature has a pivot
 R_ii^2 < :data:`RANK_TAU` lam (a numerically rank-deficient window, where one correction would
-not give the minimum-norm answer to 1e-9). trace(X^T X) = 0 is exact (W = 0).
+not give the minimum-norm answer to 1e-9; a test made only where it can tell, ridge * RANK_TAU
+< 1: with a large ridge, as the tracker's 1e-2, every moving feature would be flagged and the
+damped solution is the one wanted). trace(X^T X) = 0 is exact (W = 0).
 
 Accuracy: on a well-conditioned window the answer is the least-squares one to
 O(ridge cond(X)^2) relative (1e-11 at cond 1e2, ridge 1e-15); on example 1 (cond up to 1e15, j
 = L) it is the Tikhonov-damped (26) of the "ridge" solver and met Tier B1/B2 on 30 of 30 seeds
 (``benchmarks/online_throughput.py``).
+
+Lanes: the j-space slide and solve are written over a trailing axis of G learners
+(:func:`critic_window_lanes`), the form in which the compiled regulator runs its blocks of
+learners (each operation over the block vectorizes, and the dependency chains of one learner's
+small triangular solves overlap with the others'); one learner is the case G = 1. The pivots'
+reciprocals are formed off the critical path. Each lane does one learner's arithmetic.
 
 Every function here is compiled with numba (``cache=True``) when numba is installed and stays
 plain Python otherwise; both backends of :class:`adpkit.learners.online_regulator.OnlineRegulator`
@@ -53,23 +61,9 @@ kernel's cache when the content of this file changes (a stamp beside the cache).
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any
-
 import numpy as np
 
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a default dependency
-    numba = None  # type: ignore[assignment]
-
-
-def njit(**flags: Any) -> Callable[[Callable[..., Any]], Any]:
-    """numba.njit(cache=True, **flags), or the identity without numba."""
-    if numba is None:  # pragma: no cover
-        return lambda fun: fun
-    return numba.njit(cache=True, fastmath=False, **flags)  # type: ignore[no-any-return]
-
+from adpkit._numba import njit
 
 #: the factor is re-built when ridge * trace(G) leaves [lam / LAM_BAND, lam * LAM_BAND]
 LAM_BAND = 4.0
@@ -446,7 +440,9 @@ def p_window_solve(R, meta, X, head, b, dold, ridge, refactor_every, rcond, W, r
             meta[META_FALLBACKS] += 1.0
             pinv_solve(X, head, b, rcond, W)
             return FALLBACK
-    if _p_degenerate(R, X, meta[META_LAM]):  # the factor stays valid for the next step
+    if ridge * RANK_TAU < 1.0 and _p_degenerate(R, X, meta[META_LAM]):
+        # (the factor stays valid for the next step; with ridge * RANK_TAU >= 1 every moving
+        # feature would be flagged: there the damped solution is the one wanted)
         meta[META_FALLBACKS] += 1.0
         pinv_solve(X, head, b, rcond, W)
         return FALLBACK

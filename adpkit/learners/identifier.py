@@ -565,7 +565,7 @@ class NNIdentifier:
         backend = self.options.backend
         if backend == "numpy":
             return False
-        from adpkit.learners._sliding_ls import numba
+        from adpkit._numba import numba
 
         if numba is None and backend == "numba":
             raise missing_dependency("numba", "fast")

@@ -28,10 +28,10 @@ Solvers of (26) (``OnlineTrackerOptions.solver``, issue 12; not in the source). 
 default) is the truncated SVD above, one SVD per learner-step. "window" solves the
 Tikhonov-damped (26), W = (X_k X_k^T + lam I)^{-1} X_k (alpha_ec E^T - Y^T), lam = ``ridge`` *
 trace(X_k^T X_k), with its Cholesky factor carried from step to step (a rank-one update and a
-downdate per step, :mod:`adpkit.learners._tracker_window`): the filter s^2 / (s^2 + lam) of
-the singular values replaces the cut at ``rcond`` s_max, and the default ridge 1e-2 puts its
-knee at about 0.1 s_max. On S0-07 (seeds 0-9) both pass the tracker's tests and the
-reproduction's checks on 10 of 10 seeds (ridge 3e-3: 9 of 10), with RMS errors within 2%;
+downdate per step, the L-space form of :mod:`adpkit.learners._sliding_ls`): the filter s^2 /
+(s^2 + lam) of the singular values replaces the cut at ``rcond`` s_max, and the default ridge
+1e-2 puts its knee at about 0.1 s_max. On S0-07 (seeds 0-9) both pass the tracker's tests and
+the reproduction's checks on 10 of 10 seeds (ridge 3e-3: 9 of 10), with RMS errors within 2%;
 "window" is several times faster for large batches (``benchmarks/online_throughput.py``).
 "lstsq" stays the default: it is the regularization the reproductions were tuned and recorded
 with, and with one learner the step's Python overhead, not the SVD, dominates.
@@ -108,7 +108,8 @@ class OnlineTrackerOptions(Options):
         pseudo-inverse with cutoff ``rcond``, one SVD per learner-step, the reference) or
         "window" (for throughput, issue 12: the Tikhonov-damped (26) W = (X X^T + lam I)^{-1}
         X b, lam = ``ridge`` * trace(X^T X), with its Cholesky factor carried from step to step
-        by a rank-one update and downdate, :mod:`adpkit.learners._tracker_window`). See the
+        by a rank-one update and downdate, the L-space form of
+        :mod:`adpkit.learners._sliding_ls`). See the
         module docstring for how the two compare
     ridge : solver "window": relative Tikhonov weight, in (0, 1). The filter s^2 / (s^2 + lam)
         halves a singular value s = sqrt(lam); with trace(X^T X) = |s|^2 between 1.0 and 1.9
@@ -559,17 +560,18 @@ class OnlineTracker:
     ) -> tuple[FloatArray, dict[str, FloatArray]]:
         """(26) by solver "window" for the stack (B, L, j): (W_ec, the new factor); ``d_old``
         (B, L) is the column that left the window. The factor arrays are copied (pure)."""
-        from adpkit.learners._tracker_window import tracker_window_batch
+        from adpkit.learners._sliding_ls import critic_window_batch
 
         opt = self.options
         R = np.array(factor["factor"], dtype=float)
         M = np.array(factor["factor_meta"], dtype=float)
         W = np.empty(X.shape[:-1])
         codes = np.empty(X.shape[0], dtype=np.int64)
-        tracker_window_batch(R, M, np.ascontiguousarray(X, dtype=float),
-                             np.ascontiguousarray(opt.alpha_ec * E - Y, dtype=float),
-                             np.ascontiguousarray(d_old, dtype=float), float(opt.ridge),
-                             int(opt.refactor_every), float(opt.rcond), W, codes)
+        # the L-space form always (dual_ok=False: the bias unit's row of X is 0)
+        critic_window_batch(R, M, np.ascontiguousarray(X, dtype=float),
+                            np.ascontiguousarray(opt.alpha_ec * E - Y, dtype=float),
+                            np.ascontiguousarray(d_old, dtype=float), float(opt.ridge),
+                            int(opt.refactor_every), float(opt.rcond), W, codes, False)
         return W, {"factor": R, "factor_meta": M}
 
     # -------------------------------------------------------------------- run

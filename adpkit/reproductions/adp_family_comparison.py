@@ -208,13 +208,13 @@ def _methods(problem: str, system: DiscreteTimeSystem, cost: QuadraticCost, half
         return reg.run(x0, c.regulator_steps, rng, W_A0=initial_actor_weights(-K0[0], 12),
                        record=False, throw=False)
 
+    q_data: dict[str, Any] = data | {"exploration": Exploration(state_scale=half, probe_std=1.0)}
     runs: dict[str, tuple[Callable[[], Solution], Callable[[Solution], int]]] = {
         "value_iteration": (lambda: value_iteration(system, cost, method="data", **data),
                             n_samples),
         "policy_iteration": (lambda: policy_iteration(system, cost, K0, method="data", **data),
                              n_samples),
-        "q_learning": (lambda: q_learning(system, cost, K0, **(data | {"exploration": Exploration(
-            state_scale=half, probe_std=1.0)})), n_samples),
+        "q_learning": (lambda: q_learning(system, cost, K0, **q_data), n_samples),
         "hdp": (lambda: hdp(system, cost, V_basis, A_basis, X, u_bounds=ub, n_grid=c.n_grid,
                             throw=False),
                 n_samples),

@@ -40,12 +40,9 @@ from typing import Any
 
 import numpy as np
 
+from adpkit._numba import njit as _njit
+from adpkit._numba import numba
 from adpkit.errors import NotAvailableError, missing_dependency
-
-try:
-    import numba
-except ImportError:  # the optional extra 'fast' (or 'test') is not installed
-    numba = None  # type: ignore[assignment]
 
 __all__ = ["feedback1", "feedback_batch", "matrix_program", "pack", "require_numba",
            "traced_program"]
@@ -55,12 +52,6 @@ def require_numba() -> None:
     """MissingDependencyError naming the ``fast`` extra when numba is not installed."""
     if numba is None:
         raise missing_dependency("numba", "fast")
-
-
-def _njit(**flags: Any) -> Callable[[Callable[..., Any]], Any]:
-    if numba is None:
-        return lambda fun: fun
-    return numba.njit(cache=True, fastmath=False, **flags)  # type: ignore[no-any-return]
 
 
 # ----------------------------------------------------------------------------- the program of g

@@ -105,7 +105,7 @@ from bisect import bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -665,7 +665,8 @@ class FiniteHorizonResult(Solution):
                            t0=self.t0, n_samples=n_samples, rtol=rtol, atol=atol)
         xf = traj.states[-1]
         phi = _terminal_values(self.terminal_cost, xf.reshape(-1, xf.shape[-1]))
-        return traj.accumulated_cost + phi.reshape(xf.shape[:-1]), traj
+        running = cast(FloatArray, traj.accumulated_cost)  # not None: a cost was given
+        return running + phi.reshape(xf.shape[:-1]), traj
 
     @property
     def box(self) -> tuple[FloatArray, FloatArray]:

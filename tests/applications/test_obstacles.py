@@ -5,7 +5,7 @@ random inputs, its QP against scipy, and safe vs colliding on a scene of its own
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize
+from scipy.optimize import nnls
 
 from adpkit.applications.formation import (
     AvoidanceOptions,
@@ -142,9 +142,12 @@ def test_cbf_filter_keeps_the_barrier_decay_on_random_inputs():
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_qp_enumeration_matches_slsqp(seed):
-    """The enumerated optimum against scipy's SLSQP on random 2-D QPs with N <= 4 half-planes
-    (b <= 0, so nu = 0 is feasible as in the CBF filter), and against a brute-force grid."""
+def test_qp_enumeration_is_the_kkt_optimum(seed):
+    """The enumerated optimum on random 2-D QPs with N <= 4 half-planes (b <= 0, so nu = 0 is
+    feasible as in the CBF filter) carries a KKT certificate (sufficient: the QP is strictly
+    convex): feasible, and 2 (nu - u0) = A_act^T lam with lam >= 0 on the active set, lam from
+    scipy's NNLS; and against a brute-force grid. (scipy's SLSQP, the first oracle here, stops
+    with "Positive directional derivative" on some of these at ftol 1e-14 with scipy 1.17.1.)"""
     rng = np.random.default_rng(seed)
     for _ in range(40):
         N = int(rng.integers(1, 5))
@@ -154,14 +157,15 @@ def test_qp_enumeration_matches_slsqp(seed):
         u0 = rng.normal(0.0, 2.0, size=2)
         nu, feasible = qp_half_planes(u0, A, b)
         assert feasible
-        ref = minimize(lambda x, u0=u0: np.sum((x - u0)**2), np.zeros(2),
-                       jac=lambda x, u0=u0: 2 * (x - u0),
-                       constraints=[{"type": "ineq", "fun": lambda x, A=A, b=b: A @ x - b,
-                                     "jac": lambda x, A=A: A}],
-                       method="SLSQP", options={"ftol": 1e-14, "maxiter": 500})
-        assert ref.success
-        np.testing.assert_allclose(nu, ref.x, atol=1e-6)  # strictly convex: one optimum
-        assert np.all(A @ nu - b >= -1e-9)
+        slack = A @ nu - b
+        assert np.all(slack >= -1e-9)
+        act = slack <= 1e-9
+        grad = 2 * (nu - u0)  # stationarity: grad = A_act^T lam, lam >= 0
+        if act.any():
+            lam, resid = nnls(A[act].T, grad)
+            assert resid <= 1e-9 * max(1.0, np.linalg.norm(grad))
+        else:
+            np.testing.assert_allclose(nu, u0, atol=1e-12)
     # a grid: no feasible grid point is closer to nu_nom than the enumerated optimum
     A = np.array([[1.0, 0.0], [0.6, 0.8], [-0.8, 0.6]])
     b = np.array([-0.2, -0.1, -0.3])

@@ -4,9 +4,9 @@ loop and against update() called sample by sample (issue 12)."""
 import numpy as np
 import pytest
 
+import adpkit._numba
 from adpkit import Status
 from adpkit.errors import DivergenceError, InvalidParameterError, MissingDependencyError
-from adpkit.learners import _sliding_ls
 from adpkit.learners.identifier import IdentifierOptions, NNIdentifier
 
 A = np.array([[0.9, 0.2], [-0.1, 0.8]])
@@ -102,7 +102,7 @@ def test_backend_option():
 def test_backend_numba_without_numba_names_the_extra(monkeypatch):
     X, U, Xn = _data(20, 0)
     npy, nb = _pair()
-    monkeypatch.setattr(_sliding_ls, "numba", None)
+    monkeypatch.setattr(adpkit._numba, "numba", None)
     with pytest.raises(MissingDependencyError, match="fast"):
         nb.fit(X, U, Xn)
     auto = NNIdentifier.random(2, 1, np.random.default_rng(3), n_hidden=8)

@@ -92,15 +92,20 @@ def _passed(name, res):
 def test_issue9_default_j_equal_L_diverged_for_some_of_8_seeds():
     # the old default j = L = 6: every window inside one reset segment (5 steps of 10) holds a
     # single trajectory; learners diverge (frozen) and none reaches the DARE (measured: 2 of 8
-    # diverged, at steps 480 and 1097; the others' gain errors 8e-3 to 2.7; the issue saw 3
-    # of 8 with its own seeds and initial actor)
+    # diverged with the numpy / scipy of 2026-12-16, 4 of 8 with numpy 2.4.6 / scipy 1.17.1:
+    # at cond(X_k) ~ 1e14 which learners blow up, and when, moves with the LAPACK build's
+    # rounding; the issue saw 3 of 8 with its own seeds and initial actor)
     old, _ = _batch("issue9", 6)
     assert old.n_diverged >= 2
     assert np.count_nonzero(_passed("issue9", old)) == 0
-    # with on_divergence="raise" the same batch stops with a DivergenceError
+    # with on_divergence="raise" the same batch stops with a DivergenceError at the first
+    # learner that the frozen batch froze, at the same step
+    steps = np.where(old.diverged, old.diverged_step, np.iinfo(np.int64).max)
+    first = int(np.argmin(steps))
     reg = _learner(ISSUE9, j=6, solver="lstsq")
-    with pytest.raises(DivergenceError, match="online regulator diverged at step 480"), \
-            pytest.warns(IllConditionedWarning, match="learner\\(s\\) \\(1,\\)"):
+    with pytest.raises(DivergenceError, match=f"online regulator diverged at step "
+                       f"{int(steps[first])}: .*learner\\(s\\) \\({first},\\)"), \
+            pytest.warns(IllConditionedWarning, match=f"learner\\(s\\) .*\\({first},\\)"):
         reg.run(_x0(), N_STEPS, list(SEEDS), W_A0=_initial_actor(ISSUE9), record=False)
 
 

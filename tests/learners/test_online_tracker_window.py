@@ -7,7 +7,6 @@ import pytest
 from adpkit import Status
 from adpkit.errors import InvalidParameterError
 from adpkit.learners import _sliding_ls as sls
-from adpkit.learners._tracker_window import tracker_window_batch
 from adpkit.learners.online_tracker import OnlineTrackerOptions, TrackerData, rotating_reference
 from adpkit.reproductions.paper_factories import dierks2009_tracker
 from tests.learners.test_online_tracker import XD, pendulum_tracker
@@ -34,8 +33,8 @@ def _run_kernel(L, j, ridge, rng, scale, T=300, refactor_every=30):
     R, meta = np.zeros((1, L, L)), np.zeros((1, sls.META_SIZE))
     W, codes = np.zeros((1, L)), np.zeros(1, dtype=np.int64)
     for X, old, b in _stream(L, j, T, rng, scale):
-        tracker_window_batch(R, meta, X[None], b[None], old[None], ridge, refactor_every, 0.1,
-                             W, codes)
+        sls.critic_window_batch(R, meta, X[None], b[None], old[None], ridge, refactor_every,
+                                0.1, W, codes, False)  # the tracker's call: L-space form
         yield X, b, W[0].copy(), int(codes[0]), meta[0].copy()
 
 

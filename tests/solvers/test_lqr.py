@@ -195,11 +195,19 @@ def test_ill_conditioned_problem_is_not_reported_as_success():
     # and from that K0 the same data iteration happens to meet tol after 394 iterations
     P0 = sla.solve_discrete_are(A, B, np.eye(n), 10.0 * np.eye(m))
     K0 = np.linalg.solve(10.0 * np.eye(m) + B.T @ P0 @ B, B.T @ P0 @ A)
-    # the library's rank rule (rtol = max(N, L) eps) fits the data, but the iterates never
-    # settle to tol: MAX_ITER, with the regressor's conditioning in stats
-    res = policy_iteration(system, cost, K0, method="data", rng=0, throw=False)
-    assert res.status is Status.MAX_ITER and not res.converged
-    assert res.stats["condition_value_step"].min() > 1e6  # example 1: 3 to 24
+    # the library's rank rule (rtol = max(N, L) eps) fits the data; whether the iterates settle
+    # to tol before max_iter depends on rounding at a regressor conditioning above 1e6 (seed 0:
+    # MAX_ITER with the numpy / scipy of 2026-12-16, SUCCESS after 145 iterations with numpy
+    # 2.4.6 / scipy 1.17.1), so
+    # over data seeds 0-5: a SUCCESS is never a wrong answer (the DARE to 1e-8), MAX_ITER is
+    # not converged, and the conditioning is in stats for each (measured: 2 of 6 SUCCESS)
+    for seed in range(6):
+        res = policy_iteration(system, cost, K0, method="data", rng=seed, throw=False)
+        assert res.status in (Status.SUCCESS, Status.MAX_ITER), res.message
+        assert res.converged is (res.status is Status.SUCCESS)
+        if res.converged:
+            assert relative_error(res.P, P_ref) <= 1e-8
+        assert res.stats["condition_value_step"].min() > 1e6  # example 1: 3 to 24
     # a stated cut-off refuses these data instead (the module's tolerance before the shared rule)
     with pytest.raises(InsufficientExcitationError, match="rank"):
         policy_iteration(system, cost, K0, method="data", rng=0, rank_rtol=1e-8)
