@@ -32,7 +32,7 @@ from adpkit.simulate import Trajectory, linear_policy, simulate, simulate_ct
 from adpkit.solution import STATUS_ERRORS, Solution, Status, load
 from adpkit.solvers.adhdp import adhdp
 from adpkit.solvers.basis_selection import select_basis
-from adpkit.solvers.dhp import dhp, dhp_online, gdhp
+from adpkit.solvers.dhp import SolutionBatch, dhp, dhp_online, gdhp
 from adpkit.solvers.finite_horizon import solve_finite_horizon
 from adpkit.solvers.hdp import hdp
 from adpkit.solvers.hinf_pi import hinf_policy_iteration
@@ -72,6 +72,7 @@ __all__ = [
     "QuadraticCost",
     "SigmoidLayerBasis",
     "Solution",
+    "SolutionBatch",
     "Status",
     "TanhSaturatedCost",
     "Trajectory",

@@ -85,8 +85,9 @@ default, or an identifier's g_hat). All arrays carry leading batch axes, so B in
 learners run in one vectorized update.
 
 Numba backend (``backend="numba"``, chosen by the default ``backend="auto"`` where it applies):
-the per-learner compiled loop of (23)-(31) for linear plants with polynomial bases and a
-quadratic cost (:mod:`adpkit.learners._online_regulator_numba`). Its critic solves are the
+the compiled loop of (23)-(31) for linear plants with polynomial bases and a quadratic cost
+(:mod:`adpkit.learners._online_regulator_numba`; learners in vectorized blocks of 32, blocks
+in parallel threads). Its critic solves are the
 functions of :mod:`adpkit.learners._sliding_ls` that the numpy path also calls (one source of
 (26)); its equivalence tests with this numpy path run in ``make test``.
 """
@@ -195,11 +196,11 @@ class OnlineRegulatorOptions(Options):
         them.
     backend : "auto" (default: "numba" where it applies, else "numpy"), "numpy" (batched
         numpy, one vectorized update per step; the critic solve of "window" is the compiled
-        :func:`adpkit.learners._sliding_ls.critic_window` per learner) or "numba"
+        :func:`adpkit.learners._sliding_ls.critic_window_batch` on the stack) or "numba"
         (:meth:`OnlineRegulator.run` only, for a :class:`~adpkit.DiscreteLinearSystem` with the
         default g, polynomial bases, a :class:`~adpkit.QuadraticCost` and solver "window",
-        "lstsq" or "ridge"): each learner's whole run in one compiled loop, learners in
-        parallel threads; the same operations and the same critic functions (ridge: a
+        "lstsq" or "ridge"): the whole run in one compiled loop, learners in vectorized
+        blocks (lanes), blocks in parallel threads; the same operations and the same critic functions (ridge: a
         Cholesky instead of numpy's LU of the same SPD system), so the same numbers to
         rounding. :meth:`OnlineRegulator.update` is always the numpy step
     """
