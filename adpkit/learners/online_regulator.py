@@ -200,9 +200,9 @@ class OnlineRegulatorOptions(Options):
         (:meth:`OnlineRegulator.run` only, for a :class:`~adpkit.DiscreteLinearSystem` with the
         default g, polynomial bases, a :class:`~adpkit.QuadraticCost` and solver "window",
         "lstsq" or "ridge"): the whole run in one compiled loop, learners in vectorized
-        blocks (lanes), blocks in parallel threads; the same operations and the same critic functions (ridge: a
-        Cholesky instead of numpy's LU of the same SPD system), so the same numbers to
-        rounding. :meth:`OnlineRegulator.update` is always the numpy step
+        blocks (lanes), blocks in parallel threads; the same operations and the same critic
+        functions (ridge: a Cholesky instead of numpy's LU of the same SPD system), so the
+        same numbers to rounding. :meth:`OnlineRegulator.update` is always the numpy step
     """
 
     alpha_c: float = option(1e-6, ge=0.0, lt=1.0)
