@@ -136,13 +136,16 @@ def sqrt_information_update(Rz: FloatArray, row: FloatArray, rhs: FloatArray | f
     """One RLS step in place: add the row a^T w = b (a (L,), b scalar or (p,)) to Rz (L + 1, L + p).
 
     Rz = [R | z] with the spare last row (module docstring); after the call R is the
-    triangular factor with the new row included and the spare row is zero again.
+    triangular factor with the new row included and the spare row is zero again. A stack of
+    independent updates: Rz (..., L + 1, L + p), row (..., L), rhs (...) or (..., p) (one
+    stacked QR).
     """
-    L = Rz.shape[0] - 1
-    Rz[L, :L] = row
-    Rz[L, L:] = rhs
-    Rz[:L] = np.linalg.qr(Rz, mode="r")[:L]
-    Rz[L] = 0.0
+    L = Rz.shape[-2] - 1
+    b = np.asarray(rhs, dtype=float)
+    Rz[..., L, :L] = row
+    Rz[..., L, L:] = b[..., None] if b.ndim == Rz.ndim - 2 else b
+    Rz[..., :L, :] = np.asarray(np.linalg.qr(Rz, mode="r"))[..., :L, :]
+    Rz[..., L, :] = 0.0
 
 
 def sqrt_information_solve(Rz: FloatArray) -> FloatArray:

@@ -114,7 +114,6 @@ from adpkit.solvers.dhp import (
     _LearnerStops,
     _per_learner,
     _solution_batch,
-    _sqrt_information_update_rows,
     linear_map,
     quadratic_P,
 )
@@ -750,7 +749,7 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
             X[a, k], U[a, k], Xn[a, k] = xk, u, x_next
             z_next = _z(x_next, _per_learner(actor(x_next), W_A[a]))
             Rz_a = Rz[a]
-            _sqrt_information_update_rows(Rz_a, critic(_z(xk, u)) - critic(z_next),
+            sqrt_information_update(Rz_a, critic(_z(xk, u)) - critic(z_next),
                                           cost.stage(xk, u))
             Rz[a] = Rz_a
             step += 1

@@ -123,7 +123,7 @@ from typing import Any, Literal, overload
 
 import numpy as np
 
-from adpkit._linalg import full_rank_pinv
+from adpkit._linalg import full_rank_pinv, sqrt_information_update
 from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, batched_weights
@@ -970,7 +970,7 @@ def dhp_online(
         ``state_bound``. For a batch the error of its status (the first failed learner's);
         ``throw=False`` keeps every learner's result.
     """
-    from adpkit._linalg import as_generator, full_rank_lstsq, sqrt_information_update
+    from adpkit._linalg import as_generator, full_rank_lstsq
     from adpkit.systems.base import DiscreteTimeSystem
 
     if not isinstance(system, DiscreteTimeSystem):
@@ -1230,16 +1230,6 @@ def _per_learner(F: FloatArray, W: FloatArray) -> FloatArray:
     return out.reshape(lead + (BT, W.shape[-1]))
 
 
-def _sqrt_information_update_rows(Rz: FloatArray, row: FloatArray, rhs: FloatArray) -> None:
-    """:func:`adpkit._linalg.sqrt_information_update` for a stack Rz (B, L + 1, L + p) with
-    one row (B, L) and right-hand side (B,) or (B, p) per learner, in place (one stacked QR)."""
-    L = Rz.shape[-2] - 1
-    Rz[:, L, :L] = row
-    Rz[:, L, L:] = rhs.reshape(rhs.shape[0], -1)
-    Rz[:, :L] = np.asarray(np.linalg.qr(Rz, mode="r"))[:, :L]
-    Rz[:, L] = 0.0
-
-
 @dataclass(frozen=True, eq=False)
 class _BatchFit:
     """Per-learner outcome of :func:`_full_rank_rows`: weights (rows of the failed: NaN),
@@ -1398,7 +1388,7 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
                     * c[:, :, None] * e[:, None, :]
             else:
                 Rz_a = Rz[a]
-                _sqrt_information_update_rows(Rz_a, c, tgt)
+                sqrt_information_update(Rz_a, c, tgt)
                 Rz[a] = Rz_a
             step += 1
             if step % opts.reset_every == 0:

@@ -273,3 +273,27 @@ def test_batches_on_a_nonlinear_plant_are_the_single_calls():
         assert_same_learner(q[b], adhdp(system, cost, crit, odd, mode="online", rng=seed,
                                         x0=x0[b], max_iter=3, throw=False),
                             ADHDP_WEIGHTS, tol=ROOT_TOL)
+
+
+def test_stacked_rls_update_equals_one_update_per_learner():
+    """adpkit._linalg.sqrt_information_update on a stack (the batched online DHP / ADHDP
+    critic) against the one-learner call per matrix, and the RLS answer against lstsq."""
+    from adpkit._linalg import (
+        sqrt_information_prior,
+        sqrt_information_solve,
+        sqrt_information_update,
+    )
+
+    rng = np.random.default_rng(7)
+    B, L, N = 5, 4, 30
+    rows, rhs = rng.normal(size=(N, B, L)), rng.normal(size=(N, B))
+    stack = np.stack([sqrt_information_prior(np.zeros(L), 1e12) for _ in range(B)])
+    one = stack.copy()
+    for k in range(N):
+        sqrt_information_update(stack, rows[k], rhs[k])
+        for b in range(B):
+            sqrt_information_update(one[b], rows[k, b], rhs[k, b])
+    np.testing.assert_array_equal(stack, one)
+    for b in range(B):
+        ref = np.linalg.lstsq(rows[:, b], rhs[:, b], rcond=None)[0]
+        np.testing.assert_allclose(sqrt_information_solve(stack[b]), ref, rtol=1e-8, atol=1e-10)
