@@ -371,6 +371,41 @@ def test_numba_freezes_on_the_critic_bound_like_numpy():
     assert np.all(np.abs(a.W_c) <= 200.0)
 
 
+@pytest.mark.parametrize("solver", ["window", "lstsq"])
+def test_numba_lanes_are_independent_learners(solver):
+    # the kernel runs learners in blocks of LANES (vectorized over a block's lanes): a batch
+    # of LANES + 5 (two blocks, the second partly empty), with learners frozen in the middle
+    # of both blocks (a diverging initial actor; the critic weight bound 300, crossed by the
+    # transient weights of many), gives each learner exactly
+    # (bitwise) what that learner gives alone, states, inputs, weights and the final window
+    from adpkit.learners._online_regulator_numba import LANES
+
+    B = LANES + 5
+    rng = np.random.default_rng(3)
+    x0 = rng.uniform(-1, 1, (B, 2))
+    W_A0 = np.repeat(WA0[None], B, axis=0)
+    bad = [1, LANES - 1, LANES + 2]
+    W_A0[bad] = initial_actor_weights([-3.0, -3.0], 12)
+    reg = example1_learner(OnlineRegulatorOptions(on_divergence="freeze", backend="numba",
+                                                  solver=solver, weight_bound=300.0))
+    seeds = range(100, 100 + B)
+    batch = reg.run(x0, 200, [np.random.default_rng(s) for s in seeds], W_A0=W_A0, throw=False)
+    assert set(bad) <= set(np.flatnonzero(batch.diverged)) and not batch.diverged.all()
+    frozen = np.flatnonzero(batch.diverged)  # by the state (bad) and by the critic bound
+    assert any("critic weights" in d for d in batch.diagnostics)
+    for b in sorted(set(bad) | {0, LANES - 2, LANES, B - 1} | set(frozen[::3])):
+        one = reg.run(x0[b:b + 1], 200, [np.random.default_rng(seeds[b])], W_A0=W_A0[b:b + 1],
+                      throw=False)
+        for got, want in ((batch.states[:, b], one.states[:, 0]),
+                          (batch.inputs[:, b], one.inputs[:, 0]),
+                          (batch.W_c_hist[:, b], one.W_c_hist[:, 0]),
+                          (batch.W_A_hist[:, b], one.W_A_hist[:, 0]),
+                          (batch.final_state.X[b], one.final_state.X[0]),
+                          (batch.final_state.E_c[b], one.final_state.E_c[0])):
+            np.testing.assert_array_equal(got, want)
+        assert batch.diverged_step[b] == one.diverged_step[0]
+
+
 # ------------------------------------------------------------------ optional ridge critic solve
 def _ridge_reference(X, Y, E, alpha_c, ridge):
     """W = X z, (X^T X + ridge tr(X^T X) I) z = alpha_c E - Y, one learner at a time."""
