@@ -114,6 +114,7 @@ from adpkit.solvers.dhp import (
     _LearnerStops,
     _per_learner,
     _solution_batch,
+    _step_batch,
     linear_map,
     quadratic_P,
 )
@@ -735,22 +736,17 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
             xk = x[a]
             probe = np.stack([gens[i].standard_normal(m) for i in a])
             u = _per_learner(actor(xk), W_A[a]) + ex.probe_std * probe
-            x_next = np.asarray(system.step(xk, u), dtype=float)
-            big = np.max(np.abs(x_next), axis=1)
-            bad = ~(np.isfinite(big) & (big <= opts.divergence_bound))
-            for i, b_ in zip(a[bad], big[bad], strict=True):
-                fail(int(i), Status.DIVERGED,
-                     f"online data diverged in period {j}: max |x| = {b_:.3g} > "
-                     f"divergence_bound {opts.divergence_bound:g} (is the actor stabilizing?)")
-            if bad.any():
-                a, xk, u, x_next = a[~bad], xk[~bad], u[~bad], x_next[~bad]
-                if not a.size:
-                    break
+            a, xk, u, x_next = _step_batch(
+                system, a, xk, u, opts.divergence_bound, fail,
+                f"online data diverged in period {j}: max |x| = {{:.3g}} > divergence_bound "
+                f"{opts.divergence_bound:g} (is the actor stabilizing?)")
+            if not a.size:
+                break
             X[a, k], U[a, k], Xn[a, k] = xk, u, x_next
             z_next = _z(x_next, _per_learner(actor(x_next), W_A[a]))
             Rz_a = Rz[a]
             sqrt_information_update(Rz_a, critic(_z(xk, u)) - critic(z_next),
-                                          cost.stage(xk, u))
+                                    cost.stage(xk, u))
             Rz[a] = Rz_a
             step += 1
             if step % ex.reset_every == 0:

@@ -1230,6 +1230,22 @@ def _per_learner(F: FloatArray, W: FloatArray) -> FloatArray:
     return out.reshape(lead + (BT, W.shape[-1]))
 
 
+def _step_batch(system: Any, a: np.ndarray, xk: FloatArray, u: FloatArray, bound: float,
+                fail: Callable[[int, Status, str], None], what: str,
+                ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray]:
+    """One plant step of the active learners ``a`` (x_k (A, n), u_k (A, m), one call for all):
+    a learner whose x_{k+1} leaves ``bound`` (or is not finite) fails with DIVERGED, message
+    ``what.format(max |x_{k+1}|)``, and is dropped. Returns (a, x_k, u_k, x_{k+1}) of the others."""
+    x_next = np.asarray(system.step(xk, u), dtype=float)
+    big = np.max(np.abs(x_next), axis=1)
+    bad = ~(np.isfinite(big) & (big <= bound))
+    for i, b_ in zip(a[bad], big[bad], strict=True):
+        fail(int(i), Status.DIVERGED, what.format(float(b_)))
+    if bad.any():
+        a, xk, u, x_next = a[~bad], xk[~bad], u[~bad], x_next[~bad]
+    return a, xk, u, x_next
+
+
 @dataclass(frozen=True, eq=False)
 class _BatchFit:
     """Per-learner outcome of :func:`_full_rank_rows`: weights (rows of the failed: NaN),
@@ -1366,17 +1382,12 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
                 break
             xk = x[a]
             u = _per_learner(actor_basis(xk), W_A[a])
-            x_next = np.asarray(system.step(xk, u), dtype=float)
-            big = np.max(np.abs(x_next), axis=1)
-            bad = ~(np.isfinite(big) & (big <= opts.state_bound))
-            for i, b_ in zip(a[bad], big[bad], strict=True):
-                fail(int(i), Status.DIVERGED,
-                     f"dhp_online: a measured state reached max |x| = {b_:.3g} > state_bound "
-                     f"{opts.state_bound:g} in period {j}")
-            if bad.any():
-                a, xk, u, x_next = a[~bad], xk[~bad], u[~bad], x_next[~bad]
-                if not a.size:
-                    break
+            a, xk, u, x_next = _step_batch(
+                system, a, xk, u, opts.state_bound, fail,
+                f"dhp_online: a measured state reached max |x| = {{:.3g}} > state_bound "
+                f"{opts.state_bound:g} in period {j}")
+            if not a.size:
+                break
             dU, M = _loop_jacobian(mdl, xk, u, W_A[a], actor_basis.jacobian(xk))
             tgt = _costate_target(xk, cost, u, dU, M,
                                   _per_learner(critic_basis(x_next), W_L[a]))  # (D1)

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from scipy.linalg import solve_discrete_are
 
 import adpkit
 from adpkit import DiscreteTimeSystem, Status
@@ -26,6 +25,7 @@ from adpkit.solvers.adhdp import adhdp
 from adpkit.solvers.hdp import hdp
 from adpkit.solvers.lqr import Exploration, Transitions
 from adpkit.systems.jagannathan import DierksOfflineNonlinear
+from tests.solvers.random_dt_lqr import random_dt_lqr
 
 DARE_TOL = 1e-6  # the issue's bound (relative, Frobenius)
 SEEDS = (0, 1)
@@ -51,16 +51,8 @@ class BlackBox(DiscreteTimeSystem):
 
 
 def random_problem(seed: int, n: int = 3, m: int = 2):
-    rng = np.random.default_rng(seed)
-    A = rng.standard_normal((n, n))
-    A *= 1.2 / np.max(np.abs(np.linalg.eigvals(A)))
-    B = rng.standard_normal((n, m))
-    Q, R = np.eye(n), np.eye(m)
-    P = solve_discrete_are(A, B, Q, R)
-    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-    # a stabilizing initial gain for policy iteration: the DARE gain of a 10x heavier Q
-    P0 = solve_discrete_are(A, B, 10 * Q, R)
-    K0 = np.linalg.solve(R + B.T @ P0 @ B, B.T @ P0 @ A)
+    """:func:`tests.solvers.random_dt_lqr.random_dt_lqr` behind the black box above."""
+    A, B, Q, R, P, K, K0 = random_dt_lqr(seed, n, m)
     return BlackBox(A, B, n, m), QuadraticCost(Q, R), P, K, K0
 
 

@@ -5,7 +5,6 @@ the error paths."""
 
 import numpy as np
 import pytest
-from scipy.linalg import solve_discrete_are
 
 import adpkit
 from adpkit import Status
@@ -24,6 +23,7 @@ from adpkit.solvers.dhp import _CostateModel, _line_integral, dhp, dhp_online, g
 from adpkit.solvers.hdp import hdp
 from adpkit.systems.base import numerical_jacobian
 from adpkit.systems.jagannathan import DierksOfflineNonlinear
+from tests.solvers.random_dt_lqr import random_dt_lqr
 
 #: the issue's bound: the quadratic-critic forms reach the DARE to 1e-6 (relative, Frobenius)
 DARE_TOL = 1e-6
@@ -31,15 +31,8 @@ SEEDS = (0, 1, 2)
 
 
 def random_problem(seed: int, n: int = 3, m: int = 2):
-    """A random (A, B) (controllable with probability one, open-loop unstable at scale 1.2),
-    Q = I, R = I; the DARE by scipy (independent of adpkit's oracle)."""
-    rng = np.random.default_rng(seed)
-    A = rng.standard_normal((n, n))
-    A *= 1.2 / np.max(np.abs(np.linalg.eigvals(A)))
-    B = rng.standard_normal((n, m))
-    Q, R = np.eye(n), np.eye(m)
-    P = solve_discrete_are(A, B, Q, R)
-    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    """:func:`tests.solvers.random_dt_lqr.random_dt_lqr`: the plant, the cost, the DARE."""
+    A, B, Q, R, P, K, _ = random_dt_lqr(seed, n, m)
     return adpkit.DiscreteLinearSystem(A, B), QuadraticCost(Q, R), P, K
 
 

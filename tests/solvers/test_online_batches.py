@@ -8,7 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from scipy.linalg import solve_discrete_are
 
 import adpkit
 from adpkit import DiscreteTimeSystem, Status
@@ -22,6 +21,7 @@ from adpkit.errors import (
 )
 from adpkit.solvers.adhdp import adhdp
 from adpkit.solvers.dhp import SolutionBatch, dhp_online
+from tests.solvers.random_dt_lqr import random_dt_lqr
 
 #: the issue's bound: the quadratic-critic forms reach the DARE to 1e-6 (relative, Frobenius)
 DARE_TOL = 1e-6
@@ -31,17 +31,9 @@ SAME_TOL = 1e-10
 
 
 def random_problem(seed: int, n: int = 3, m: int = 2):
-    """A random (A, B) (controllable with probability one, open-loop unstable at scale 1.2),
-    Q = I, R = I; the DARE (P, K) by scipy and a stabilizing gain K0 (the DARE gain of 10 Q)."""
-    rng = np.random.default_rng(seed)
-    A = rng.standard_normal((n, n))
-    A *= 1.2 / np.max(np.abs(np.linalg.eigvals(A)))
-    B = rng.standard_normal((n, m))
-    Q, R = np.eye(n), np.eye(m)
-    P = solve_discrete_are(A, B, Q, R)
-    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-    P0 = solve_discrete_are(A, B, 10 * Q, R)
-    K0 = np.linalg.solve(R + B.T @ P0 @ B, B.T @ P0 @ A)
+    """A random DT LQR problem (:func:`tests.solvers.random_dt_lqr.random_dt_lqr`): the plant,
+    the cost, the DARE (P, K) by scipy and a stabilizing gain K0."""
+    A, B, Q, R, P, K, K0 = random_dt_lqr(seed, n, m)
     return adpkit.DiscreteLinearSystem(A, B), QuadraticCost(Q, R), P, K, K0
 
 
