@@ -30,8 +30,9 @@ import scipy.linalg as sla
 from adpkit._typing import FloatArray
 from adpkit.errors import InsufficientExcitationError, InvalidParameterError
 
-__all__ = ["LeastSquares", "as_generator", "default_rtol", "full_rank_lstsq", "full_rank_pinv",
-           "sqrt_information_prior", "sqrt_information_solve", "sqrt_information_update"]
+__all__ = ["LeastSquares", "StackedLeastSquares", "as_generator", "default_rtol",
+           "full_rank_lstsq", "full_rank_pinv", "full_rank_rows", "sqrt_information_prior",
+           "sqrt_information_solve", "sqrt_information_update"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,30 +50,83 @@ def default_rtol(N: int, L: int) -> float:
     return float(max(N, L) * np.finfo(float).eps)
 
 
+@dataclass(frozen=True, eq=False)
+class StackedLeastSquares:
+    """Outcome of :func:`full_rank_rows` for a stack of B regressors: the weights (NaN rows
+    where the rule fails), ``ok`` (B,) where it holds, the conditions (NaN where it fails) and
+    the error message of each failed one ({b: message}, the text the one-matrix call raises)."""
+
+    w: FloatArray
+    ok: np.ndarray
+    condition: FloatArray
+    errors: dict[int, str]
+
+
+def _svd_rows(
+    A: FloatArray, what: str, rtol: float | None, hint: str
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, np.ndarray, FloatArray,
+           dict[int, str]]:
+    """The module rule on a stack A (B, N, L): (U, s, Vt, D, ok, condition, errors), one
+    stacked SVD of the column-equilibrated A_b (None for U, s, Vt, D when N < L)."""
+    B, N, L = A.shape
+    if N < L:
+        msg = f"{what}: {N} samples for {L} unknowns; need at least {L} exciting samples ({hint})"
+        return (None, None, None, None, np.zeros(B, bool), np.full(B, np.nan),  # type: ignore[return-value]
+                dict.fromkeys(range(B), msg))
+    finite = np.all(np.isfinite(A), axis=(1, 2))
+    A = np.where(finite[:, None, None], A, 0.0)
+    tol = default_rtol(N, L) if rtol is None else float(rtol)
+    D = np.linalg.norm(A, axis=1)
+    D = np.where(D > 0, D, 1.0)
+    U, s, Vt = np.linalg.svd(A / D[:, None, :], full_matrices=False)
+    rank = np.where(s[:, 0] > 0, np.sum(s > tol * s[:, :1], axis=1), 0)
+    ok = finite & (rank == L)
+    errors = {
+        int(i): (f"{what}: the regressor contains NaN or inf ({hint})" if not finite[i] else
+                 f"{what}: the regressor has rank {rank[i]} but there are {L} unknowns ({N} "
+                 f"samples, singular values below {tol:.2g} x the largest count as zero); "
+                 f"{hint}")
+        for i in np.flatnonzero(~ok)}
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond = np.where(ok, s[:, 0] / s[:, -1], np.nan)
+    return U, s, Vt, D, ok, cond, errors
+
+
 def _svd_checked(
     A: FloatArray, what: str, rtol: float | None, hint: str
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float]:
     A = np.asarray(A, dtype=float)
     if A.ndim != 2:
         raise InvalidParameterError(f"{what}: the regressor must be 2-D, got shape {A.shape}")
-    N, L = A.shape
-    if N < L:
-        raise InsufficientExcitationError(
-            f"{what}: {N} samples for {L} unknowns; need at least {L} exciting samples ({hint})"
-        )
-    if not np.all(np.isfinite(A)):
-        raise InsufficientExcitationError(f"{what}: the regressor contains NaN or inf ({hint})")
-    tol = default_rtol(N, L) if rtol is None else float(rtol)
-    D = np.linalg.norm(A, axis=0)
-    D = np.where(D > 0, D, 1.0)
-    U, s, Vt = np.linalg.svd(A / D, full_matrices=False)
-    rank = int(np.sum(s > tol * s[0])) if s.size and s[0] > 0 else 0
-    if rank < L:
-        raise InsufficientExcitationError(
-            f"{what}: the regressor has rank {rank} but there are {L} unknowns ({N} samples, "
-            f"singular values below {tol:.2g} x the largest count as zero); {hint}"
-        )
-    return U, s, Vt, D, float(s[0] / s[-1])
+    U, s, Vt, D, ok, cond, errors = _svd_rows(A[None], what, rtol, hint)
+    if not ok[0]:
+        raise InsufficientExcitationError(errors[0])
+    return U[0], s[0], Vt[0], D[0], float(cond[0])
+
+
+def full_rank_rows(
+    A: FloatArray,
+    b: FloatArray | None,
+    *,
+    what: str = "least squares",
+    rtol: float | None = None,
+    hint: str = "the data are not persistently exciting",
+) -> StackedLeastSquares:
+    """:func:`full_rank_lstsq` for a stack of B independent problems, A (B, N, L), b (B, N) or
+    (B, N, p) (None: the rule and the conditions only); problem b fails (``ok[b]`` False, its
+    message in ``errors``) where the one-matrix call would raise InsufficientExcitationError."""
+    A = np.asarray(A, dtype=float)
+    B, N, L = A.shape
+    U, s, Vt, D, ok, cond, errors = _svd_rows(A, what, rtol, hint)
+    w = np.full((B, L) + (() if b is None else np.shape(b)[2:]), np.nan)
+    if b is not None and ok.any():
+        b = np.asarray(b, dtype=float)
+        k = np.flatnonzero(ok)
+        bk = b[k] if b.ndim == 3 else b[k][..., None]
+        c = np.swapaxes(U[k], -1, -2) @ bk
+        wk = np.swapaxes(Vt[k], -1, -2) @ (c / s[k][..., None]) / D[k][..., None]
+        w[k] = wk if b.ndim == 3 else wk[..., 0]
+    return StackedLeastSquares(w, ok, cond, errors)
 
 
 def full_rank_lstsq(

@@ -88,6 +88,7 @@ from adpkit._linalg import (
     as_generator,
     full_rank_lstsq,
     full_rank_pinv,
+    full_rank_rows,
     sqrt_information_prior,
     sqrt_information_solve,
     sqrt_information_update,
@@ -108,7 +109,6 @@ from adpkit.solution import Solution, Status, finish, status_of
 from adpkit.solvers.dhp import (
     SolutionBatch,
     _batch_weights,
-    _full_rank_rows,
     _generators,
     _initial_states,
     _LearnerStops,
@@ -770,7 +770,7 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
             break
         Xa, Ua, Xna = X[a].reshape(-1, n), U[a].reshape(-1, m), Xn[a].reshape(-1, n)
         Dphi = critic(_z(Xa, Ua)) - critic(_z(Xna, _per_learner(actor(Xna), W_A[a])))
-        fit = _full_rank_rows(Dphi.reshape(a.size, T, L), None, rtol=opts.rank_rtol,
+        fit = full_rank_rows(Dphi.reshape(a.size, T, L), None, rtol=opts.rank_rtol,
                               hint=_EXCITE,
                               what=f"adhdp online period {j}: the Q-evaluation regressor")
         for idx, text in fit.errors.items():
@@ -822,7 +822,7 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
         stops = _LearnerStops(a.size, lambda g, Ju: np.max(np.abs(g), axis=1))
         U_star, _ = _argmin_q(critic, np.repeat(w_new, 2 * T, axis=0), Sf,
                               _per_learner(Sig, W_A[a]), lo, hi, opts, R_min, stops)
-        afit = _full_rank_rows(Sig.reshape(a.size, 2 * T, La),
+        afit = full_rank_rows(Sig.reshape(a.size, 2 * T, La),
                                U_star.reshape(a.size, 2 * T, m), rtol=opts.rank_rtol,
                                what="adhdp actor least squares (dQ/du = 0)",
                                hint="the states do not excite every actor feature")

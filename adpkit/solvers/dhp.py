@@ -118,12 +118,12 @@ W_A (L_A, m).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal, overload
 
 import numpy as np
 
-from adpkit._linalg import full_rank_pinv, sqrt_information_update
+from adpkit._linalg import full_rank_pinv, full_rank_rows, sqrt_information_update
 from adpkit._progress import progress
 from adpkit._typing import ArrayLike, FloatArray
 from adpkit._validation import as_float_array, batched_weights
@@ -1246,56 +1246,6 @@ def _step_batch(system: Any, a: np.ndarray, xk: FloatArray, u: FloatArray, bound
     return a, xk, u, x_next
 
 
-@dataclass(frozen=True, eq=False)
-class _BatchFit:
-    """Per-learner outcome of :func:`_full_rank_rows`: weights (rows of the failed: NaN),
-    whether the full-rank rule held, and the messages of those where it did not."""
-
-    w: FloatArray
-    ok: np.ndarray
-    condition: FloatArray
-    errors: dict[int, str] = field(default_factory=dict)
-
-
-def _full_rank_rows(A: FloatArray, b: FloatArray | None, *, what: str, rtol: float | None,
-                    hint: str) -> _BatchFit:
-    """The full-rank least-squares rule of :mod:`adpkit._linalg` for a stack of B regressors
-    A (B, N, L) (and right-hand sides b (B, N) or (B, N, p)): one stacked SVD of the
-    column-equilibrated A_b; learner b fails (``ok[b]`` False, its message in ``errors``)
-    where :func:`~adpkit._linalg.full_rank_lstsq` would raise InsufficientExcitationError."""
-    from adpkit._linalg import default_rtol
-
-    B, N, L = A.shape
-    errors: dict[int, str] = {}
-    if N < L:
-        msg = f"{what}: {N} samples for {L} unknowns; need at least {L} exciting samples ({hint})"
-        return _BatchFit(np.full((B, L) + (() if b is None else b.shape[2:]), np.nan),
-                         np.zeros(B, bool), np.full(B, np.nan), dict.fromkeys(range(B), msg))
-    finite = np.all(np.isfinite(A), axis=(1, 2))
-    A = np.where(finite[:, None, None], A, 0.0)
-    tol = default_rtol(N, L) if rtol is None else float(rtol)
-    D = np.linalg.norm(A, axis=1)
-    D = np.where(D > 0, D, 1.0)
-    U, s, Vt = np.linalg.svd(A / D[:, None, :], full_matrices=False)
-    rank = np.where(s[:, 0] > 0, np.sum(s > tol * s[:, :1], axis=1), 0)
-    ok = finite & (rank == L)
-    for i in np.flatnonzero(~ok):
-        errors[int(i)] = (
-            f"{what}: the regressor contains NaN or inf ({hint})" if not finite[i] else
-            f"{what}: the regressor has rank {rank[i]} but there are {L} unknowns ({N} "
-            f"samples, singular values below {tol:.2g} x the largest count as zero); {hint}")
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cond = np.where(ok, s[:, 0] / s[:, -1], np.nan)
-        w = np.full((B, L) + (() if b is None else b.shape[2:]), np.nan)
-        if b is not None and ok.any():
-            k = np.flatnonzero(ok)
-            bk = b[k] if b.ndim == 3 else b[k][..., None]
-            c = np.swapaxes(U[k], -1, -2) @ bk
-            wk = np.swapaxes(Vt[k], -1, -2) @ (c / s[k][..., None]) / D[k][..., None]
-            w[k] = wk if b.ndim == 3 else wk[..., 0]
-    return _BatchFit(w, ok, cond, errors)
-
-
 def _batch_verdict(learners: list[Solution], what: str) -> tuple[Status, str]:
     """The status of a batch (:class:`SolutionBatch`) and its message."""
     counts: dict[str, int] = {}
@@ -1411,7 +1361,7 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
         if not a.size:
             break
         st["n_samples"][a] = step
-        fit = _full_rank_rows(rows[a], None, rtol=opts.rank_rtol, hint=_HINT,
+        fit = full_rank_rows(rows[a], None, rtol=opts.rank_rtol, hint=_HINT,
                               what=f"dhp_online period {j}: the costate regressor (D1)")
         for idx, text in fit.errors.items():
             fail(int(a[idx]), Status.NOT_EXCITED, text)
@@ -1446,7 +1396,7 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
         U_star, _, _ = _stationarity_roots(pbj, cost, lam, _per_learner(Sig, W_A[a]), opts,
                                            stops)
         st["newton_iterations"][a] += stops.iterations
-        afit = _full_rank_rows(Sig.reshape(a.size, T, La), U_star.reshape(a.size, T, m),
+        afit = full_rank_rows(Sig.reshape(a.size, T, La), U_star.reshape(a.size, T, m),
                                rtol=opts.rank_rtol, hint=_HINT,
                                what=f"dhp_online period {j}: the actor least squares")
         for idx, text in afit.errors.items():

@@ -289,3 +289,31 @@ def test_stacked_rls_update_equals_one_update_per_learner():
     for b in range(B):
         ref = np.linalg.lstsq(rows[:, b], rhs[:, b], rcond=None)[0]
         np.testing.assert_allclose(sqrt_information_solve(stack[b]), ref, rtol=1e-8, atol=1e-10)
+
+
+def test_stacked_full_rank_rule_equals_the_one_matrix_rule():
+    """adpkit._linalg.full_rank_rows on a stack: the weights and conditions of
+    full_rank_lstsq per matrix (bitwise), and a rank-deficient or non-finite member fails
+    with the message that full_rank_lstsq raises for it, the others unaffected."""
+    from adpkit._linalg import full_rank_lstsq, full_rank_rows
+    from adpkit.errors import InsufficientExcitationError
+
+    rng = np.random.default_rng(11)
+    A, b = rng.normal(size=(4, 12, 3)), rng.normal(size=(4, 12, 2))
+    A[1, :, 2] = 2.0 * A[1, :, 0]  # rank 2
+    A[3, 5, 1] = np.nan
+    fit = full_rank_rows(A, b, what="fit", hint="excite more")
+    np.testing.assert_array_equal(fit.ok, [True, False, True, False])
+    for i in range(4):
+        if fit.ok[i]:
+            one = full_rank_lstsq(A[i], b[i], what="fit", hint="excite more")
+            np.testing.assert_array_equal(fit.w[i], one.w)
+            assert fit.condition[i] == one.condition
+        else:
+            assert np.all(np.isnan(fit.w[i])) and np.isnan(fit.condition[i])
+            with pytest.raises(InsufficientExcitationError) as err:
+                full_rank_lstsq(A[i], b[i], what="fit", hint="excite more")
+            assert str(err.value) == fit.errors[i]
+    assert "rank 2" in fit.errors[1] and "NaN" in fit.errors[3]
+    short = full_rank_rows(A[:, :2], None, what="fit", hint="excite more")
+    assert not short.ok.any() and "2 samples for 3 unknowns" in short.errors[0]
