@@ -111,6 +111,7 @@ from adpkit.solvers.dhp import (
     _batch_weights,
     _generators,
     _initial_states,
+    _learner_boxes,
     _LearnerStops,
     _per_learner,
     _solution_batch,
@@ -814,9 +815,7 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
             r.hist_A.append(W_A[i].copy())
         # the actor from the new critics: dQ/du = 0 at the period's states (_Run.improve)
         states = np.concatenate([X[a], Xn[a]], axis=1)  # (A, 2T, n)
-        boxes = [_u_box(opts.u_bounds, states[c], m, cost) for c in range(a.size)]
-        lo = np.repeat(np.stack([bx[0] for bx in boxes]), 2 * T, axis=0)
-        hi = np.repeat(np.stack([bx[1] for bx in boxes]), 2 * T, axis=0)
+        lo, hi = _learner_boxes(opts.u_bounds, states, m, cost)
         Sf = states.reshape(-1, n)
         Sig = actor(Sf)
         stops = _LearnerStops(a.size, lambda g, Ju: np.max(np.abs(g), axis=1))

@@ -1230,6 +1230,16 @@ def _per_learner(F: FloatArray, W: FloatArray) -> FloatArray:
     return out.reshape(lead + (BT, W.shape[-1]))
 
 
+def _learner_boxes(u_bounds: Any, states: FloatArray, m: int, cost: Any,
+                   ) -> tuple[FloatArray, FloatArray]:
+    """The actor's input box of each learner from its own states (A, T, n) (the one-learner
+    rule, ``hdp._u_box``), repeated for its T points: lo, hi (A T, m)."""
+    boxes = [_u_box(u_bounds, S, m, cost) for S in states]
+    T = states.shape[1]
+    return (np.repeat(np.stack([bx[0] for bx in boxes]), T, axis=0),
+            np.repeat(np.stack([bx[1] for bx in boxes]), T, axis=0))
+
+
 def _step_batch(system: Any, a: np.ndarray, xk: FloatArray, u: FloatArray, bound: float,
                 fail: Callable[[int, Status, str], None], what: str,
                 ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray]:
@@ -1383,9 +1393,7 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
             continue
         # actor: least squares on the roots of (D2) under lambda_{j+1} at each period's states
         Xf = X[a].reshape(-1, n)
-        boxes = [_u_box(opts.u_bounds, X[i], m, cost) for i in a]
-        lo = np.repeat(np.stack([bx[0] for bx in boxes]), T, axis=0)
-        hi = np.repeat(np.stack([bx[1] for bx in boxes]), T, axis=0)
+        lo, hi = _learner_boxes(opts.u_bounds, X[a], m, cost)
         Sig = actor_basis(Xf)
         pbj = _Problem(mdl, Xf, x_e, lo, hi, Sig, actor_basis.jacobian(Xf), {})
 
