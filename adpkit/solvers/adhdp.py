@@ -109,6 +109,7 @@ from adpkit.solution import Solution, Status, finish, status_of
 from adpkit.solvers.dhp import (
     SolutionBatch,
     _batch_weights,
+    _bounded,
     _generators,
     _initial_states,
     _learner_boxes,
@@ -795,13 +796,10 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
         a, w_new = a[~neg], w_new[~neg]
         # _Run.record per learner: the divergence check, the change, the stopping rule
         big = np.maximum(np.max(np.abs(w_new), axis=1), np.max(np.abs(W_A[a]), axis=(1, 2)))
-        wild = ~(np.all(np.isfinite(w_new), axis=1) & np.all(np.isfinite(W_A[a]), axis=(1, 2))
-                 & (big <= opts.value_bound))
-        for ix in np.flatnonzero(wild):
-            fail(int(a[ix]), Status.DIVERGED,
-                 f"the weights diverged at iteration {j + 1}: max |w| = {big[ix]:.3g} (bound "
-                 f"{opts.value_bound:g})")
-        a, w_new = a[~wild], w_new[~wild]
+        keep = _bounded(a, big, opts.value_bound, fail,
+                        f"the weights diverged at iteration {j + 1}: max |w| = {{:.3g}} (bound "
+                        f"{opts.value_bound:g})")
+        a, w_new = a[keep], w_new[keep]
         if not a.size:
             continue
         change = np.max(np.abs(w_new - w[a]), axis=1)

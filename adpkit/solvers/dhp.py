@@ -1240,6 +1240,16 @@ def _learner_boxes(u_bounds: Any, states: FloatArray, m: int, cost: Any,
             np.repeat(np.stack([bx[1] for bx in boxes]), T, axis=0))
 
 
+def _bounded(a: np.ndarray, big: FloatArray, bound: float,
+             fail: Callable[[int, Status, str], None], what: str) -> np.ndarray:
+    """The learners ``a`` whose largest |weight| ``big`` (A,) is not finite or above ``bound``
+    fail with DIVERGED (message ``what.format(big)``); returns the mask of the others."""
+    wild = ~(np.isfinite(big) & (big <= bound))
+    for ix in np.flatnonzero(wild):
+        fail(int(a[ix]), Status.DIVERGED, what.format(float(big[ix])))
+    return ~wild
+
+
 def _step_batch(system: Any, a: np.ndarray, xk: FloatArray, u: FloatArray, bound: float,
                 fail: Callable[[int, Status, str], None], what: str,
                 ) -> tuple[np.ndarray, FloatArray, FloatArray, FloatArray]:
@@ -1382,13 +1392,10 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
         W_L_new = W_g[a] if gradient else np.linalg.solve(Rz[a, :Lc, :Lc], Rz[a, :Lc, Lc:])
         # a learner whose critic already left the bound would only spoil the shared Newton
         # stop of the actor's roots: it ends here, as its _record_step would end it
-        wild = ~(np.all(np.isfinite(W_L_new), axis=(1, 2))
-                 & (np.max(np.abs(W_L_new), axis=(1, 2)) <= opts.divergence_bound))
-        for ix in np.flatnonzero(wild):
-            fail(int(a[ix]), Status.DIVERGED,
-                 f"dhp_online diverged at iteration {j}: max |W| = "
-                 f"{np.max(np.abs(W_L_new[ix])):.3g} (bound {opts.divergence_bound:g})")
-        a, W_L_new = a[~wild], W_L_new[~wild]
+        keep = _bounded(a, np.max(np.abs(W_L_new), axis=(1, 2)), opts.divergence_bound, fail,
+                        f"dhp_online diverged at iteration {j}: max |W| = {{:.3g}} (bound "
+                        f"{opts.divergence_bound:g})")
+        a, W_L_new = a[keep], W_L_new[keep]
         if not a.size:
             continue
         # actor: least squares on the roots of (D2) under lambda_{j+1} at each period's states
@@ -1414,12 +1421,10 @@ def _dhp_online_batch(system: Any, cost: Any, critic_basis: Basis, actor_basis: 
         # _record_step per learner: the divergence check, the change, the stopping rule
         big = np.maximum(np.max(np.abs(W_L_new), axis=(1, 2)),
                          np.max(np.abs(W_A_new), axis=(1, 2)) if W_A_new.size else 0.0)
-        wild = ~(np.all(np.isfinite(W_A_new), axis=(1, 2)) & (big <= opts.divergence_bound))
-        for ix in np.flatnonzero(wild):
-            fail(int(a[ix]), Status.DIVERGED,
-                 f"dhp_online diverged at iteration {j}: max |W| = {big[ix]:.3g} (bound "
-                 f"{opts.divergence_bound:g})")
-        a, W_L_new, W_A_new = a[~wild], W_L_new[~wild], W_A_new[~wild]
+        keep = _bounded(a, big, opts.divergence_bound, fail,
+                        f"dhp_online diverged at iteration {j}: max |W| = {{:.3g}} (bound "
+                        f"{opts.divergence_bound:g})")
+        a, W_L_new, W_A_new = a[keep], W_L_new[keep], W_A_new[keep]
         change = np.max(np.abs(W_L_new - W_L[a]), axis=(1, 2))
         st["final_change"][a] = change
         W_L[a], W_A[a], X_last[a] = W_L_new, W_A_new, X[a]
