@@ -203,7 +203,8 @@ class OnlineRegulatorOptions(Options):
         blocks (lanes), blocks in parallel threads; the same operations and the same critic
         functions (ridge: a Cholesky instead of numpy's LU of the same SPD system), so the
         same numbers to rounding. The blocks pay off from about 8 learners (2-3e6
-        learner-steps/s at 1024 on 2 cores); one learner alone runs at about 5 us per step. :meth:`OnlineRegulator.update` is always the numpy step
+        learner-steps/s at 1024 on 2 cores); one learner alone runs at about 5 us per step.
+        :meth:`OnlineRegulator.update` is always the numpy step
     """
 
     alpha_c: float = option(1e-6, ge=0.0, lt=1.0)
