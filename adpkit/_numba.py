@@ -16,7 +16,9 @@ try:
 except ImportError:  # pragma: no cover - numba is a core dependency
     numba = None  # type: ignore[assignment]
 
-__all__ = ["drop_stale_cache", "njit", "numba", "prange"]
+from adpkit.errors import missing_dependency
+
+__all__ = ["drop_stale_cache", "njit", "numba", "prange", "require_numba"]
 
 prange = range if numba is None else numba.prange
 
@@ -26,6 +28,13 @@ def njit(**flags: Any) -> Callable[[Callable[..., Any]], Any]:
     if numba is None:  # pragma: no cover
         return lambda fun: fun
     return numba.njit(cache=True, fastmath=False, **flags)  # type: ignore[no-any-return]
+
+
+def require_numba() -> None:
+    """MissingDependencyError naming the ``fast`` extra when numba is not installed (a backend
+    "numba" asked for explicitly)."""
+    if numba is None:
+        raise missing_dependency("numba", "fast")
 
 
 def drop_stale_cache(dispatcher: Any, *dependencies: str | Path) -> None:

@@ -2,10 +2,10 @@
 compiled with numba (``cache=True``; plain Python without numba).
 
 The step is :func:`adpkit.learners.identifier.lms_step` itself, compiled here (one source of
-the laws (5)-(9)); the loop around it does what the numpy backend's loop does: the episode
-resets, the records and the Lyapunov quantity (10). numba's cache does not see changes of
-``lms_step`` in identifier.py, so this module's cache is dropped when that file changes
-(:func:`adpkit._numba.drop_stale_cache`).
+the laws (5)-(9)), and the record of (10) is :func:`~adpkit.learners.identifier.lyapunov_value`;
+the loop around them does what the numpy backend's loop does: the episode resets and the
+records. numba's cache does not see changes of those functions in identifier.py, so this
+module's cache is dropped when that file changes (:func:`adpkit._numba.drop_stale_cache`).
 """
 
 from __future__ import annotations
@@ -15,8 +15,10 @@ import numpy as np
 from adpkit._numba import drop_stale_cache, njit
 from adpkit.learners import identifier
 from adpkit.learners.identifier import lms_step as _lms_step
+from adpkit.learners.identifier import lyapunov_value as _lyapunov_value
 
 lms_step = njit()(_lms_step)
+lyapunov_value = njit()(_lyapunov_value)
 
 
 @njit()
@@ -44,12 +46,8 @@ def lms_fit(S, Xn, W, lam, xt, keep, keep_wrap, E, alpha_s, beta_s, C_s, bound, 
             i = e * T + t
             xts[i] = xt
             lams[i + 1] = lam
-            if Wid.size:  # IdentifierState.lyapunov with ideal lambda 0
-                Wt = Wid - W
-                v = xt @ xt + np.sum(Wt * Wt) / alpha_s
-                if beta_s > 0:
-                    v += lam**2 / beta_s
-                lyap[i + 1] = v
+            if Wid.size:  # NNIdentifier.lyapunov with ideal lambda 0
+                lyap[i + 1] = lyapunov_value(W, lam, xt, Wid, 0.0, alpha_s, beta_s)
             done = i + 1
     return done, W, lam, xt, 0.0
 

@@ -585,6 +585,46 @@ def lane_work_rows(L, j):  # type: ignore[no-untyped-def]
     return max(4 * j + 6, 4 * (L + j))
 
 
+def empty_factor(batch: tuple[int, ...], L: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """(factor, meta) of learners whose window factor is still to be built (validity 0):
+    zeros (*batch, f, f) and (*batch, META_SIZE), f = :func:`factor_size`."""
+    f = factor_size(L, j)
+    return np.zeros(tuple(batch) + (f, f)), np.zeros(tuple(batch) + (META_SIZE,))
+
+
+def window_step(
+    factor: np.ndarray | None, meta: np.ndarray | None, X: np.ndarray, b: np.ndarray,
+    d_old: np.ndarray, ridge: float, refactor_every: int, rcond: float, dual_ok: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One critic solve of the numpy learners, pure: (W (..., L), new factor, new meta) from
+    the windows X (..., L, j) (column 0 newest), the right-hand sides b (..., j) and the
+    columns that left d_old (..., L), any leading batch shape (:func:`critic_window_batch` on
+    copies of the factors; ``factor`` None: built at this step)."""
+    batch, (L, j) = X.shape[:-2], X.shape[-2:]
+    B = int(np.prod(batch)) if batch else 1
+    if factor is None or meta is None:
+        factor, meta = empty_factor(batch, L, j)
+    f = factor_size(L, j)
+    F = np.array(factor, dtype=float).reshape(B, f, f)
+    M = np.array(meta, dtype=float).reshape(B, META_SIZE)
+    W = np.empty((B, L))
+    critic_window_batch(F, M, np.ascontiguousarray(np.reshape(X, (B, L, j)), dtype=float),
+                        np.ascontiguousarray(np.reshape(b, (B, j)), dtype=float),
+                        np.ascontiguousarray(np.reshape(d_old, (B, L)), dtype=float),
+                        float(ridge), int(refactor_every), float(rcond), W,
+                        np.empty(B, dtype=np.int64), bool(dual_ok))
+    return (W.reshape(batch + (L,)), F.reshape(batch + (f, f)),
+            M.reshape(batch + (META_SIZE,)))
+
+
+def factor_counts(meta: np.ndarray) -> dict[str, np.ndarray]:
+    """The per-learner re-factorizations and exact fallbacks recorded in the factors' meta
+    (``stats["critic_refactors"]``, ``stats["critic_fallbacks"]`` of the learners)."""
+    meta = np.asarray(meta)
+    return {"critic_refactors": meta[..., META_REFACTORS].astype(int),
+            "critic_fallbacks": meta[..., META_FALLBACKS].astype(int)}
+
+
 def work_size(L: int, j: int) -> int:
     """The length of the scratch array ``work`` of the one-learner solvers."""
     return int(lane_work_rows(int(L), int(j)))

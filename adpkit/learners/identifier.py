@@ -82,7 +82,6 @@ from adpkit.errors import (
     InvalidParameterError,
     ModelScaleWarning,
     ShapeError,
-    missing_dependency,
 )
 from adpkit.options import Options, option, resolve_options
 from adpkit.solution import Solution, Status, finish, status_of
@@ -117,7 +116,8 @@ class IdentifierOptions(Options):
         cancel) exceeds this warns :class:`~adpkit.errors.ModelScaleWarning`
     backend : the sample loop of ``fit(method="lms")``: "auto" (default: "numba" when numba
         imports, else "numpy"), "numba" (the loop compiled, :mod:`adpkit.learners._lms_numba`;
-        about 50x faster) or "numpy" (the loop in Python). Both call the same step function
+        about 10x faster in ``benchmarks/online_throughput.py``) or "numpy" (the loop in
+        Python). Both call the same step function
         :func:`lms_step` of (5)-(9) (the compiled one is the same source compiled), so they
         agree to rounding (BLAS summation order, ~1e-15 relative)
     """
@@ -381,12 +381,9 @@ class NNIdentifier:
 
     def lyapunov(self, state: IdentifierState, W_ideal: ArrayLike, lam_ideal: float = 0.0) -> float:
         """L_k of eq. (10) for ideal weights ``W_ideal`` (L, n) and ideal lambda (default 0)."""
-        Wt = self._W(W_ideal) - state.W
         o = self.options
-        return float(
-            state.x_tilde @ state.x_tilde + np.sum(Wt * Wt) / o.alpha_s
-            + ((state.lam - lam_ideal) ** 2 / o.beta_s if o.beta_s > 0 else 0.0)
-        )
+        return lyapunov_value(state.W, state.lam, state.x_tilde, self._W(W_ideal),
+                              float(lam_ideal), o.alpha_s, o.beta_s)
 
     def fit(
         self,
@@ -565,10 +562,10 @@ class NNIdentifier:
         backend = self.options.backend
         if backend == "numpy":
             return False
-        from adpkit._numba import numba
+        from adpkit._numba import numba, require_numba
 
-        if numba is None and backend == "numba":
-            raise missing_dependency("numba", "fast")
+        if backend == "numba":
+            require_numba()
         return numba is not None
 
     def _fit_lstsq(
@@ -642,3 +639,17 @@ def lms_step(
     W = W + alpha_s * np.outer(s, xt_next)  # eq. (8)
     lam = lam + beta_s * float(xt_next @ xt) / D  # eq. (9)
     return W, lam, xt_next, float(np.sqrt(xt_next @ xt_next))
+
+
+def lyapunov_value(
+    W: FloatArray, lam: float, xt: FloatArray, W_ideal: FloatArray, lam_ideal: float,
+    alpha_s: float, beta_s: float,
+) -> float:
+    """L of eq. (10): |x_tilde|^2 + |W_ideal - W|_F^2 / alpha_s + (lam - lam_ideal)^2 / beta_s
+    (the last term only for beta_s > 0). In numba's subset of numpy, as :func:`lms_step`:
+    :mod:`adpkit.learners._lms_numba` compiles it for the records of ``fit``."""
+    Wt = W_ideal - W
+    v = float(xt @ xt) + float(np.sum(Wt * Wt)) / alpha_s
+    if beta_s > 0:
+        v += (lam - lam_ideal) ** 2 / beta_s
+    return v

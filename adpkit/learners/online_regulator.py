@@ -117,7 +117,6 @@ from adpkit.errors import (
     InvalidParameterError,
     NotAvailableError,
     ShapeError,
-    missing_dependency,
 )
 from adpkit.options import Options, option, resolve_options
 from adpkit.solution import Solution, Status, finish
@@ -609,8 +608,7 @@ class OnlineRegulator:
         if self.options.solver == "window":
             from adpkit.learners import _sliding_ls as sliding
 
-            f = sliding.factor_size(self.L, self.j)
-            F, meta = np.zeros(batch + (f, f)), np.zeros(batch + (sliding.META_SIZE,))
+            F, meta = sliding.empty_factor(batch, self.L, self.j)
         return OnlineRegulatorState(0, x.copy(), W_c, W_A, X, Y, Y.copy(), 0, 0,
                                     np.zeros(batch, dtype=bool), np.full(batch, -1), (),
                                     None, F, meta)
@@ -735,29 +733,15 @@ class OnlineRegulator:
         self, X: FloatArray, Y: FloatArray, E_c: FloatArray, d_old: FloatArray,
         factor: FloatArray | None, meta: FloatArray | None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(26) by the sliding-window solver (:func:`adpkit.learners._sliding_ls.critic_window`,
-        the function the numba kernel calls): (W_{c,k+1}, new factor, new meta); ``d_old`` is
+        """(26) by the sliding-window solver (:func:`adpkit.learners._sliding_ls.window_step`,
+        the functions the numba kernel calls): (W_{c,k+1}, new factor, new meta); ``d_old`` is
         the column of X_{k-1} that left the window. The factor arrays are copied (pure)."""
         from adpkit.learners import _sliding_ls as sliding
 
         opt = self.options
-        batch, L, j = X.shape[:-2], self.L, self.j
-        B = int(np.prod(batch)) if batch else 1
-        f = sliding.factor_size(L, j)
-        if factor is None or meta is None:  # a state made without the factor: build it
-            factor, meta = np.zeros(batch + (f, f)), np.zeros(batch + (sliding.META_SIZE,))
-        F = np.array(factor, dtype=float).reshape(B, f, f)
-        M = np.array(meta, dtype=float).reshape(B, sliding.META_SIZE)
-        W = np.empty((B, L))
-        codes = np.empty(B, dtype=np.int64)
         rhs = opt.alpha_c * np.asarray(E_c, float) - np.asarray(Y, float)
-        sliding.critic_window_batch(
-            F, M, np.ascontiguousarray(X.reshape(B, L, j), dtype=float),
-            np.ascontiguousarray(rhs.reshape(B, j)),
-            np.ascontiguousarray(np.asarray(d_old, float).reshape(B, L)), float(opt.ridge),
-            int(opt.refactor_every), float(opt.rcond), W, codes, True)
-        return (W.reshape(batch + (L,)), F.reshape(batch + (f, f)),
-                M.reshape(batch + (sliding.META_SIZE,)))
+        return sliding.window_step(factor, meta, X, rhs, d_old, opt.ridge, opt.refactor_every,
+                                   opt.rcond, True)
 
     def _update_freeze(
         self, state: OnlineRegulatorState, noise: ArrayLike | None, reset: ArrayLike | None,
@@ -1034,9 +1018,7 @@ class OnlineRegulator:
         if final.factor_meta is not None:  # solver "window": per learner
             from adpkit.learners import _sliding_ls as sliding
 
-            meta = np.asarray(final.factor_meta)
-            stats["critic_refactors"] = meta[..., sliding.META_REFACTORS].astype(int)
-            stats["critic_fallbacks"] = meta[..., sliding.META_FALLBACKS].astype(int)
+            stats.update(sliding.factor_counts(final.factor_meta))
         if cond is not None:
             stats["critic_cond_min"] = np.asarray(cond[0], dtype=float)
             stats["critic_cond_max"] = np.asarray(cond[1], dtype=float)
@@ -1099,6 +1081,7 @@ class OnlineRegulator:
         resets: FloatArray | None, record: bool, t0: float,
     ) -> OnlineRegulatorResult:
         """:meth:`run` through the compiled per-learner loop (``backend="numba"``)."""
+        from adpkit._numba import require_numba
         from adpkit.bases.polynomial import PolynomialBasis
         from adpkit.learners import _online_regulator_numba as compiled
         from adpkit.learners import _sliding_ls as sliding
@@ -1115,8 +1098,7 @@ class OnlineRegulator:
                 f"{type(self.system).__name__}, {type(self.phi).__name__}, "
                 f"{type(self.sigma).__name__}, {type(self.cost).__name__}, default g: "
                 f"{self._default_g}; use backend='numpy'")
-        if compiled.kernel is None:
-            raise missing_dependency("numba", "fast")
+        require_numba()  # (the kernel is None exactly without numba)
         batch = state.x.shape[:-1]
         B = int(np.prod(batch)) if batch else 1
         n, m, L, La, j = self.n, self.m, self.L, self.La, self.j
@@ -1134,8 +1116,7 @@ class OnlineRegulator:
         step, what, val = np.full(B, -1), np.zeros(B, np.int64), np.zeros(B)
         filled = np.zeros(B, np.int64)
         cmin, cmax, dw = np.empty(B), np.empty(B), np.empty(B)
-        nf = sliding.factor_size(L, j)
-        Fac, meta = np.zeros((B, nf, nf)), np.zeros((B, sliding.META_SIZE))
+        Fac, meta = sliding.empty_factor((B,), L, j)
         Bmat = np.asarray(system.B, float)
         # the greedy control u* = M dJ/dx of the cost itself (g = B is constant; for the
         # quadratic cost u* is linear in dJ/dx): M's columns are greedy_control(B, e_i)
@@ -1170,7 +1151,7 @@ class OnlineRegulator:
             WAf.reshape(state.W_A.shape), Xf.reshape(state.X.shape), Yf.reshape(state.Y.shape),
             Ef.reshape(state.E_c.shape), min(T, j), max(T - j + 1, 0),
             (step > 0).reshape(batch), step.reshape(batch), tuple(diagnostics), None,
-            Fac.reshape(batch + (nf, nf)) if opt.solver == "window" else None,
+            Fac.reshape(batch + Fac.shape[1:]) if opt.solver == "window" else None,
             meta.reshape(batch + (sliding.META_SIZE,)) if opt.solver == "window" else None)
         hist: tuple[FloatArray | None, ...] = (None, None, None, None)
         if record:

@@ -410,10 +410,10 @@ class OnlineTracker:
 
     def _empty_factor(self, batch: tuple[int, ...]) -> dict[str, FloatArray]:
         """Solver "window": a factor to be built at the first critic update (validity 0)."""
-        from adpkit.learners._sliding_ls import META_SIZE
+        from adpkit.learners._sliding_ls import empty_factor
 
-        return {"factor": np.zeros(batch + (self.L, self.L)),
-                "factor_meta": np.zeros(batch + (META_SIZE,))}
+        F, meta = empty_factor(batch, self.L, self.options.j)
+        return {"factor": F, "factor_meta": meta}
 
     # ----------------------------------------------------------------- update
     def update(self, state: OnlineTrackerState, data: TrackerData) -> OnlineTrackerState:
@@ -560,18 +560,12 @@ class OnlineTracker:
     ) -> tuple[FloatArray, dict[str, FloatArray]]:
         """(26) by solver "window" for the stack (B, L, j): (W_ec, the new factor); ``d_old``
         (B, L) is the column that left the window. The factor arrays are copied (pure)."""
-        from adpkit.learners._sliding_ls import critic_window_batch
+        from adpkit.learners._sliding_ls import window_step
 
         opt = self.options
-        R = np.array(factor["factor"], dtype=float)
-        M = np.array(factor["factor_meta"], dtype=float)
-        W = np.empty(X.shape[:-1])
-        codes = np.empty(X.shape[0], dtype=np.int64)
         # the L-space form always (dual_ok=False: the bias unit's row of X is 0)
-        critic_window_batch(R, M, np.ascontiguousarray(X, dtype=float),
-                            np.ascontiguousarray(opt.alpha_ec * E - Y, dtype=float),
-                            np.ascontiguousarray(d_old, dtype=float), float(opt.ridge),
-                            int(opt.refactor_every), float(opt.rcond), W, codes, False)
+        W, R, M = window_step(factor["factor"], factor["factor_meta"], X, opt.alpha_ec * E - Y,
+                              d_old, opt.ridge, opt.refactor_every, opt.rcond, False)
         return W, {"factor": R, "factor_meta": M}
 
     # -------------------------------------------------------------------- run
@@ -641,12 +635,10 @@ class OnlineTracker:
         stats: dict[str, Any] = {"n_diverged": n_div, "critic_updates": max(
             n_done - self.options.j, 0) if self.learn else 0}
         if state.factor_meta is not None:  # solver "window": per learner
-            from adpkit.learners._sliding_ls import META_FALLBACKS, META_REFACTORS
+            from adpkit.learners._sliding_ls import factor_counts
 
-            for key, col in (("critic_refactors", META_REFACTORS),
-                             ("critic_fallbacks", META_FALLBACKS)):
-                c = state.factor_meta[..., col].astype(int)
-                stats[key] = int(c) if one else c
+            stats.update({key: int(c) if one else c
+                          for key, c in factor_counts(state.factor_meta).items()})
         res = OnlineTrackerResult(
             status=status, message=message, n_iter=n_done - 1, stats=stats,
             states=xs, desired=xd, errors=self.h(xs) - xd_run, inputs=inputs,

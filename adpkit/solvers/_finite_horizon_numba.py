@@ -41,17 +41,11 @@ from typing import Any
 import numpy as np
 
 from adpkit._numba import njit as _njit
-from adpkit._numba import numba
-from adpkit.errors import NotAvailableError, missing_dependency
+from adpkit._numba import require_numba
+from adpkit.errors import NotAvailableError
 
 __all__ = ["feedback1", "feedback_batch", "matrix_program", "pack", "require_numba",
            "traced_program"]
-
-
-def require_numba() -> None:
-    """MissingDependencyError naming the ``fast`` extra when numba is not installed."""
-    if numba is None:
-        raise missing_dependency("numba", "fast")
 
 
 # ----------------------------------------------------------------------------- the program of g

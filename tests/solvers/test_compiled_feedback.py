@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+import adpkit._numba
 from adpkit.bases import GaussianRBFBasis, PolynomialBasis, QuadraticBasis
 from adpkit.costs import QuadraticCost, TanhSaturatedCost
 from adpkit.errors import (
@@ -222,7 +223,7 @@ def test_not_available_cases(vdp_result, monkeypatch):
     with pytest.raises(NotAvailableError, match="PolynomialBasis"):
         rbf.compiled_feedback()
     # without numba: a clear error naming the extra (the numpy fast_feedback still works)
-    monkeypatch.setattr(compiled, "numba", None)
+    monkeypatch.setattr(adpkit._numba, "numba", None)
     fresh = pickle.loads(pickle.dumps(vdp_result))
     with pytest.raises(MissingDependencyError, match="numba"):
         fresh.compiled_feedback()
