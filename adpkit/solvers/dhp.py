@@ -108,8 +108,9 @@ learners' states in one pointwise Newton solve (each learner's box, and each lea
 by its own rule, :class:`_LearnerStops`), the B actor fits by one stacked SVD. A learner that
 converges or fails (DIVERGED, NOT_EXCITED, ...) leaves the batch with its own status; the
 others go on. The batch's status is SUCCESS when every learner's is (else the first failed
-learner's). Learner b agrees with its own call to rounding (the BLAS of a (B, n) block and of
-one row differ in the last bit; a batch of one is the single call bit for bit).
+learner's). The single-learner call is this code with B = 1 (its solution unwrapped, the
+batch's model work its own); learner b of a larger batch agrees with its own call to rounding
+(the BLAS of a (B, n) block and of one row differ in the last bit).
 
 Shapes: training states (N, n); sigma_c (N, L_c); W_L (L_c, n); phi (N, L); sigma (N, L_A);
 W_A (L_A, m).
@@ -117,9 +118,10 @@ W_A (L_A, m).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, overload
+from typing import Any, Literal, cast, overload
 
 import numpy as np
 
@@ -970,7 +972,7 @@ def dhp_online(
         ``state_bound``. For a batch the error of its status (the first failed learner's);
         ``throw=False`` keeps every learner's result.
     """
-    from adpkit._linalg import as_generator, full_rank_lstsq
+    from adpkit._linalg import as_generator
     from adpkit.systems.base import DiscreteTimeSystem
 
     if not isinstance(system, DiscreteTimeSystem):
@@ -981,102 +983,24 @@ def dhp_online(
         opts = resolve_options(DHPOnlineOptions, options, option_keywords)
         return finish(_dhp_online_batch(system, cost, critic_basis, actor_basis, gens, model,
                                         opts, W_A0, x0, equilibrium), throw)
+    # one learner: the batch of one (the same arithmetic), unwrapped; the model work of the
+    # batch is then this learner's
     gen = as_generator(rng)
     opts = resolve_options(DHPOnlineOptions, options, option_keywords)
-    n = system.n_states
-    x_first = _initial_states(x0, None, n)
-    s = float(opts.state_scale)
-    x_e0 = _equilibrium(equilibrium, n)
-    region = np.stack([x_e0 - s, x_e0 + s, x_e0])  # the box the resets draw from
-    pb = _prepare(system if model is None else model, cost, critic_basis, actor_basis,
-                  region, equilibrium, opts, "critic_basis")
-    m, stats, mdl = pb.mdl.m, pb.stats, pb.mdl
-    Lc, La = critic_basis.n_features, actor_basis.n_features
-    W_L = np.zeros((Lc, n))
-    W_A = _initial("W_A0", W_A0, (La, m), np.zeros((La, m)))
-    T = opts.period if opts.period is not None else 4 * Lc
-    hist_L, hist_A = [W_L.copy()], [W_A.copy()]
-    stats["n_samples"] = 0
-
-    def solution(status: Status, message: str) -> DHPSolution:
-        return _dhp_solution(pb, opts, critic_basis, actor_basis, hist_L, hist_A, status,
-                             message)
-
-    status = Status.MAX_ITER
-    x = pb.x_e + gen.uniform(-s, s, n) if x_first is None else x_first
-    step = 0
-    X = np.empty((T, n))
-    gradient = opts.critic_update == "gradient"
-    try:
-        for j in range(1, opts.max_iter + 1):
-            W_g = W_L.copy()  # "gradient": the critic adapted sample by sample, (D3)
-            Rz = np.zeros((Lc + 1, Lc + n))  # square-root information [R | R w] of the period
-            rows, targets = np.empty((T, Lc)), np.empty((T, n))
-            for k in range(T):
-                xk = x[None, :]
-                u = actor_basis(xk) @ W_A
-                x_next = np.asarray(system.step(xk, u), dtype=float)
-                big = float(np.max(np.abs(x_next)))
-                if not np.isfinite(big) or big > opts.state_bound:
-                    raise DivergenceError(
-                        f"dhp_online: a measured state reached max |x| = {big:.3g} > "
-                        f"state_bound {opts.state_bound:g} in period {j}")
-                dU, M = _loop_jacobian(mdl, xk, u, W_A, actor_basis.jacobian(xk))
-                tgt = _costate_target(xk, cost, u, dU, M, critic_basis(x_next) @ W_L)  # (D1)
-                X[k], rows[k], targets[k] = x, critic_basis(xk)[0], tgt[0]
-                if gradient:  # (D3)
-                    c = rows[k]
-                    W_g += (opts.critic_lr / (1.0 + c @ c)) * np.outer(c, targets[k] - c @ W_g)
-                else:
-                    sqrt_information_update(Rz, rows[k], targets[k])
-                step += 1
-                x = pb.x_e + gen.uniform(-s, s, n) if step % opts.reset_every == 0 \
-                    else x_next[0]
-            stats["n_samples"] = step
-            fit = full_rank_lstsq(rows, targets, rtol=opts.rank_rtol, hint=_HINT,
-                                  what=f"dhp_online period {j}: the costate regressor (D1)")
-            stats["critic_condition"] = fit.condition
-            W_L_new = W_g if gradient else np.asarray(
-                np.linalg.solve(Rz[:Lc, :Lc], Rz[:Lc, Lc:]), dtype=float)
-            # actor: least squares on the roots of (D2) under lambda_{j+1} at the period's states
-            pb.X, pb.Sig, pb.dSig = X.copy(), actor_basis(X), actor_basis.jacobian(X)
-            pb.lo, pb.hi = _u_box(opts.u_bounds, X, m, cost)
-
-            def lam(z: FloatArray, W: FloatArray = W_L_new) -> FloatArray:
-                return critic_basis(z) @ W
-
-            U_star, h_abs, newton = _stationarity_roots(pb, cost, lam, pb.Sig @ W_A, opts)
-            stats["newton_iterations"] += newton
-            afit = full_rank_lstsq(pb.Sig, U_star, rtol=opts.rank_rtol, hint=_HINT,
-                                   what=f"dhp_online period {j}: the actor least squares")
-            W_A = np.asarray(afit.w, dtype=float).reshape(La, m)
-            stats["actor_condition"] = afit.condition
-            converged = _record_step(j, "dhp_online", W_L_new, W_L, W_A, hist_L, hist_A, stats,
-                                     opts)
-            W_L = W_L_new
-            if converged:
-                status = Status.SUCCESS
-                break
-    except (DivergenceError, InsufficientExcitationError) as exc:
-        if throw:
-            raise
-        return solution(status_of(exc) or Status.DIVERGED, str(exc))
-    # the checks of dhp on the last period's states (its data)
-    V = _costate_checks(pb, cost, critic_basis, actor_basis, W_L, W_A)
-    n_iter = len(hist_L) - 1
-    if status is Status.MAX_ITER:
-        message = (f"dhp_online not converged after {opts.max_iter} periods: max |dW_L| = "
-                   f"{stats['final_change']:.3g} > tol {opts.tol:g} (relative)")
-    else:
-        status, message = _verdict("dhp_online", n_iter, stats, V, "costate_residual")
-    return finish(solution(status, message), throw)
+    _initial_states(x0, None, system.n_states)  # the one-learner shape rules
+    if W_A0 is not None:
+        W_A0 = _initial("W_A0", W_A0, (actor_basis.n_features, system.n_inputs),
+                        np.zeros(0))
+    batch = _dhp_online_batch(system, cost, critic_basis, actor_basis, [gen], model, opts, W_A0,
+                              x0, equilibrium)
+    single = cast(DHPSolution, batch[0])
+    work = {k: v for k, v in batch.stats.items() if k.startswith("model_")}
+    return finish(dataclasses.replace(single, stats={**single.stats, **work}), throw)
 
 
 # ------------------------------------------------------------------------------------------
 # batches of independent online learners
 # ------------------------------------------------------------------------------------------
-
-RNG = np.random.Generator | int
 
 
 @dataclass(frozen=True, eq=False)
@@ -1266,11 +1190,16 @@ def _step_batch(system: Any, a: np.ndarray, xk: FloatArray, u: FloatArray, bound
     return a, xk, u, x_next
 
 
-def _batch_verdict(learners: list[Solution], what: str) -> tuple[Status, str]:
-    """The status of a batch (:class:`SolutionBatch`) and its message."""
+def _status_counts(learners: list[Solution]) -> dict[str, int]:
     counts: dict[str, int] = {}
     for s in learners:
         counts[s.status.name] = counts.get(s.status.name, 0) + 1
+    return counts
+
+
+def _batch_verdict(learners: list[Solution], what: str) -> tuple[Status, str]:
+    """The status of a batch (:class:`SolutionBatch`) and its message."""
+    counts = _status_counts(learners)
     summary = ", ".join(f"{c} {k}" for k, c in counts.items())
     failed = [(b, s) for b, s in enumerate(learners)
               if s.status not in (Status.SUCCESS, Status.MAX_ITER)]
@@ -1288,10 +1217,7 @@ def _batch_verdict(learners: list[Solution], what: str) -> tuple[Status, str]:
 def _solution_batch(learners: list[Solution], what: str, stats: dict[str, Any]
                     ) -> SolutionBatch:
     status, message = _batch_verdict(learners, what)
-    counts: dict[str, int] = {}
-    for s in learners:
-        counts[s.status.name] = counts.get(s.status.name, 0) + 1
-    stats = {"n_learners": len(learners), "status_counts": counts,
+    stats = {"n_learners": len(learners), "status_counts": _status_counts(learners),
              "n_iter": np.array([s.n_iter for s in learners]), **stats}
     return SolutionBatch(learners=tuple(learners), status=status, message=message,
                          n_iter=max(s.n_iter for s in learners), stats=stats)
