@@ -55,7 +55,8 @@ Two forms:
   triangular solves, the B actors' minimizations of Q in one pointwise Newton solve (each
   learner's box and grid seed, each stopped by its own rule) and their fits by one stacked
   SVD. Per learner, once: the initial actor's closed-loop check and the final closed-loop
-  estimate. A learner that converges or fails leaves the batch with its own status.
+  estimate. A learner that converges or fails leaves the batch with its own status. The
+  one-learner online call is the batch of one.
 
 LQR form (derived): for x' = A x + B u, a quadratic critic (``QuadraticBasis(n + m)``,
 Q = z^T H z) and a linear actor (u = -K x), the batch form is the Q-function Riccati value
@@ -79,7 +80,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, overload
+from typing import Any, Literal, cast, overload
 
 import numpy as np
 import scipy.linalg as sla
@@ -89,8 +90,6 @@ from adpkit._linalg import (
     full_rank_lstsq,
     full_rank_pinv,
     full_rank_rows,
-    sqrt_information_prior,
-    sqrt_information_solve,
     sqrt_information_update,
 )
 from adpkit._typing import ArrayLike, FloatArray
@@ -438,9 +437,14 @@ def adhdp(
                 "rng is required when adhdp measures data (online mode, or batch without "
                 "data=): pass a numpy Generator or an int seed; nothing is seeded silently")
         gen = as_generator(rng)
+    if mode == "online" and system is not None and gen is not None:
+        # one learner: the batch of one (the same arithmetic), unwrapped
+        batch = _online_batch(system, cost, critic_basis, actor_basis, x_e, opts, W_A[None],
+                              [gen], None if x_first is None else x_first[None])
+        return finish(cast(ADHDPSolution, batch[0]), throw)
     run = _Run(system, cost, critic_basis, actor_basis, x_e, opts, W_A, mode, x_first)
     try:
-        converged = run.batch(data, gen) if mode == "batch" else run.online(gen)
+        converged = run.batch(data, gen)
     except (DivergenceError, InsufficientExcitationError, NotStabilizingError) as exc:
         if throw:
             raise
@@ -531,66 +535,6 @@ class _Run:
             if i > 1:  # Q_0 = 0 has no minimizer: the first target is r itself
                 self.improve(states)
             if self.record(Phi_pinv @ (r + self.next_features(data) @ self.w), i):
-                return True
-        return False
-
-    def online(self, gen: np.random.Generator | None) -> bool:
-        o = self.opts
-        system = self.system
-        if system is None or gen is None:  # adhdp() refuses this before
-            raise InvalidParameterError("adhdp online mode needs a system and rng")
-        n, m, L = self.n, self.m, self.critic.n_features
-        ex = o.exploration or Exploration(reset_every=10, probe_std=1.0)
-        T = o.period if o.period is not None else 4 * L
-        s = float(ex.state_scale)
-
-        def draw() -> FloatArray:
-            if ex.state_distribution == "uniform":
-                return gen.uniform(-s, s, n)
-            return s * gen.standard_normal(n)
-
-        x = draw() if self.x0 is None else self.x0
-        step = 0
-        for j in range(o.max_iter):
-            Rz = sqrt_information_prior(self.w, o.rls_init)
-            X, U, Xn = np.empty((T, n)), np.empty((T, m)), np.empty((T, n))
-            for k in range(T):
-                u = self.actor(x) @ self.W_A + ex.probe_std * gen.standard_normal(m)
-                x_next = np.asarray(system.step(x, u), dtype=float)
-                big = float(np.max(np.abs(x_next)))
-                if not np.isfinite(big) or big > o.divergence_bound:
-                    raise DivergenceError(
-                        f"online data diverged in period {j}: max |x| = {big:.3g} > "
-                        f"divergence_bound {o.divergence_bound:g} (is the actor stabilizing?)")
-                X[k], U[k], Xn[k] = x, u, x_next
-                # one square-root information (QR) update of the Q-evaluation equation
-                z_next = _z(x_next, self.actor(x_next) @ self.W_A)
-                sqrt_information_update(Rz, self.critic(_z(x, u)) - self.critic(z_next),
-                                        float(self.cost.stage(x, u)))
-                step += 1
-                x = draw() if step % ex.reset_every == 0 else x_next
-            data = Transitions(X, U, Xn)
-            self.data = data
-            self.n_samples += T
-            if j == 0:
-                self._check_initial(data)
-            # the full-rank rule on the period's data (the prior must not hide a deficiency)
-            Dphi = self.critic(_z(X, U)) - self.critic(_z(Xn, self.actor(Xn) @ self.W_A))
-            fit = full_rank_lstsq(Dphi, self.cost.stage(X, U),
-                                  what=f"adhdp online period {j}: the Q-evaluation regressor",
-                                  rtol=o.rank_rtol, hint=_EXCITE)
-            self.stats["critic_condition"].append(fit.condition)
-            w = sqrt_information_solve(Rz)
-            Pv = self.value_on(data.x, w)
-            if np.min(Pv) < -VALUE_SIGN_RTOL * max(1.0, float(np.max(Pv))):
-                raise NotStabilizingError(
-                    f"adhdp online period {j}: the evaluated Q gives V(x) = Q(x, u(x)) < 0 "
-                    f"(min {np.min(Pv):.3g}) on the period's states, so the actor of this "
-                    "period is not stabilizing (policy iteration needs a stabilizing W_A0)")
-            converged = self.record(w, j + 1)
-            self.improve(np.concatenate([X, Xn]))  # from the new critic: dQ/du = 0
-            self.hist_A[-1] = self.W_A.copy()
-            if converged:
                 return True
         return False
 
@@ -692,8 +636,8 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
                   gens: list[np.random.Generator], x0: FloatArray | None) -> SolutionBatch:
     """``mode="online"`` for B independent learners at once (module docstring, "Batches").
 
-    Learner b is :meth:`_Run.online` with ``gens[b]``: the same draws in the same order; the
-    plant step, the bases, the B square-root information updates (one stacked QR per sample),
+    The one-learner online call is this function with B = 1. Learner b draws its probing and
+    resets from ``gens[b]`` in the order of a single learner; the plant step, the bases, the B square-root information updates (one stacked QR per sample),
     the full-rank checks, the triangular solves and the actor's minimization and least squares
     are each one call over the active learners. A learner leaves the batch when it converges
     or fails. Per learner (not per sample): the initial actor's closed-loop check and the
@@ -765,8 +709,8 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
             if j == 0:
                 try:
                     runs[i]._check_initial(period)
-                except NotStabilizingError as exc:
-                    fail(int(i), Status.NOT_STABILIZING, str(exc))
+                except (NotStabilizingError, InsufficientExcitationError) as exc:
+                    fail(int(i), status_of(exc) or Status.NOT_STABILIZING, str(exc))
         a = np.flatnonzero(active)
         if not a.size:
             break

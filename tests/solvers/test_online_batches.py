@@ -15,6 +15,7 @@ from adpkit.bases import PolynomialBasis, QuadraticBasis
 from adpkit.costs.quadratic import QuadraticCost
 from adpkit.errors import (
     DivergenceError,
+    InsufficientExcitationError,
     InvalidParameterError,
     ShapeError,
     UnknownOptionError,
@@ -204,6 +205,22 @@ def test_batch_input_errors():
     batch = adhdp(system, cost, crit, lin, rng=[0, 1], **online)
     with pytest.raises(ShapeError, match=r"\(\.\.\., 2, n\)"):
         batch.policy(np.zeros(2))
+
+
+def test_too_short_a_period_is_not_excited_for_every_learner():
+    """Periods of 3 samples cannot estimate the initial closed loop ([A B], 5 unknowns): each
+    learner of an online ADHDP batch (and the one-learner call, the batch of one) ends
+    NOT_EXCITED with the estimate's message; throw=True raises InsufficientExcitationError."""
+    system, cost, _, _, K0 = random_problem(0)
+    n, m = system.n_states, system.n_inputs
+    args = (system, cost, QuadraticBasis(n + m), PolynomialBasis(n, (1,)))
+    kw = dict(mode="online", W_A0=-K0.T, period=3)
+    batch = adhdp(*args, rng=[1, 2], throw=False, **kw)
+    assert batch.statuses == (Status.NOT_EXCITED, Status.NOT_EXCITED)
+    assert all("3 samples for 5 unknowns" in s.message for s in batch)
+    assert adhdp(*args, rng=1, throw=False, **kw).status is Status.NOT_EXCITED
+    with pytest.raises(InsufficientExcitationError, match="3 samples for 5 unknowns"):
+        adhdp(*args, rng=[1, 2], **kw)
 
 
 def test_dhp_online_gradient_critic_reaches_the_dare():
