@@ -637,11 +637,12 @@ def _online_batch(system: DiscreteTimeSystem, cost: Any, critic: Basis, actor: B
     """``mode="online"`` for B independent learners at once (module docstring, "Batches").
 
     The one-learner online call is this function with B = 1. Learner b draws its probing and
-    resets from ``gens[b]`` in the order of a single learner; the plant step, the bases, the B square-root information updates (one stacked QR per sample),
-    the full-rank checks, the triangular solves and the actor's minimization and least squares
-    are each one call over the active learners. A learner leaves the batch when it converges
-    or fails. Per learner (not per sample): the initial actor's closed-loop check and the
-    final closed-loop estimate (:func:`~adpkit.solvers.lqr.closed_loop_estimate`).
+    resets from ``gens[b]`` in the order of a single learner; the plant step, the bases, the B
+    square-root information updates (one stacked QR per sample), the full-rank checks, the
+    triangular solves and the actor's minimization and least squares are each one call over the
+    active learners. A learner leaves the batch when it converges or fails. Per learner (not
+    per sample): the initial actor's closed-loop check and the final closed-loop estimate
+    (:func:`~adpkit.solvers.lqr.closed_loop_estimate`).
     """
     B, n, m = len(gens), int(cost.n_states), int(cost.n_inputs)
     L, La = critic.n_features, actor.n_features
