@@ -93,7 +93,8 @@ unstable random plant (``random_problem(0)`` of tests/solvers/test_online_batche
 eta = 0.5 and 1, and at eta = 0.05 to 0.2 with 60-sample periods), while the frozen target
 converged on all six plants tried (eta = 0.5, 1, 1.5). The period's full-rank check still applies
 (the data must excite every feature); the fixed point is the LQR form's DARE as before, with
-more periods (about 110 at eta = 1 on the 3-state test plants, against 25 with RLS).
+more periods (105 to 124 at eta = 1, tol 1e-11, on the six 3-state test plants
+``random_problem(0..5)``, P within 7e-10 of the DARE; 15 to 25 with RLS).
 
 Batches (chosen; :func:`dhp_online` with ``rng`` a sequence of B Generators or seeds, and
 :func:`adpkit.adhdp` online the same way): B independent learners in one call, learner b the
