@@ -1,8 +1,8 @@
 r"""Compiled kernel of the online regulator (``OnlineRegulatorOptions(backend="numba")``).
 
-The fused per-learner run of eqs. (23)-(31) for a linear plant x_{k+1} = A x_k + B u_k,
-polynomial critic and actor bases and a quadratic cost, each learner's whole trajectory in one
-compiled loop: learners in blocks of :data:`LANES`, every operation of a step over the block's
+The fused run of eqs. (23)-(31) for a linear plant x_{k+1} = A x_k + B u_k, polynomial
+critic and actor bases and a quadratic cost, every learner's whole trajectory in one compiled
+loop: learners in blocks of :data:`LANES`, every operation of a step over the block's
 lanes (the last axis of its arrays: the small solves of one learner overlap with the others'
 and vectorize; issue 12), blocks in parallel threads with ``prange``. It is the second copy of the
 math of :meth:`adpkit.learners.online_regulator.OnlineRegulator.update`, kept small:
