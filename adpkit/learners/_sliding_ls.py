@@ -8,7 +8,7 @@ Tikhonov-damped least-squares solution, seed-spec S0-06):
 b = alpha_c E^T - Y^T, X (L x j) the window of the j most recent feature differences dphi
 (column 0 the newest). A Cholesky factor of one of the two regularized Gram matrices is carried
 from step to step (derived here; not in the source). Two forms, chosen each time the factor is
-built from scratch (:func:`critic_window_form`):
+built from scratch (:func:`critic_window_lanes`):
 
 * j-space ("dual"), F F^T = X^T X + lam I, when j = L and every feature moves in the window
   (X^T X regular). F is kept with the OLDEST sample first (logical index i <-> window column
@@ -77,7 +77,7 @@ META_SIZE = 7
 #: error up to (eps / (ridge RANK_TAU))^2 ~ 1e-10); it is solved by the exact pseudo-inverse
 RANK_TAU = 1e4
 
-#: return codes of :func:`window_solve`
+#: return codes of the solvers (:func:`critic_window_lanes`, :func:`p_window_solve`, ...)
 UPDATED, REFACTORED, FALLBACK = 0, 1, 2
 
 
@@ -429,7 +429,8 @@ def _p_factor_solve(R, meta, X, head, b, W, refine, work):  # type: ignore[no-un
 
 @njit()
 def p_window_solve(R, meta, X, head, b, dold, ridge, refactor_every, rcond, W, refine, work):  # type: ignore[no-untyped-def]
-    """:func:`window_solve` in the L-space form (j > L): R^T R = X X^T + lam I, rank-one update
+    """One learner's sliding-window solve in the L-space form (j > L, or a feature that does
+    not move; :func:`critic_window_lanes` picks it): R^T R = X X^T + lam I, rank-one update
     with the newest column, downdate (LINPACK dchdd) with the one that left (``dold``), then
     the semi-normal equations with ``refine`` corrections against X itself."""
     code = UPDATED
